@@ -66,9 +66,11 @@ class Message(BaseModel):
     @classmethod
     def from_record(cls: type[M], record: Message) -> M:
         """Rebuild this type from what :meth:`to_record` wrote."""
-        if not isinstance(record, cls):
-            raise TypeError(f"cannot rebuild {cls.type_name} from {type(record).type_name}")
-        return record
+        if isinstance(record, cls):
+            return record
+        if type(record).type_name == cls.type_name:  # read back without the class at hand
+            return cls.model_validate(record.model_dump())
+        raise TypeError(f"cannot rebuild {cls.type_name} from {type(record).type_name}")
 
     @classmethod
     def json_schema(cls) -> dict[str, Any]:
@@ -89,7 +91,8 @@ class Message(BaseModel):
         if type(other) is not type(self):
             return NotImplemented
         assert isinstance(other, Message)
-        return json.loads(self.encode()) == json.loads(other.encode())
+        same: bool = json.loads(self.encode()) == json.loads(other.encode())
+        return same
 
     __hash__ = None  # type: ignore[assignment]
 

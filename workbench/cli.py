@@ -1,0 +1,265 @@
+"""The ``workbench`` command line. Exit codes: 0 ok, 1 runtime failure, 2 bad usage or input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from workbench.errors import WorkbenchError
+from workbench.executor import RunResult
+from workbench.plugins import Registry, default_registry
+
+
+def _print_summary(result: RunResult, out: Any = sys.stdout) -> None:
+    rows = [("node", "plugin", "frames", "ms/frame", "fps", "served")]
+    for stats in result.stats.values():
+        ms = 1000 * stats.seconds / stats.frames if stats.frames else 0.0
+        rate = f"{stats.fps:.1f}" if stats.frames and stats.seconds > 0 else "-"
+        served = stats.served_from + (f" (shared by {stats.shared_by})" if stats.shared_by > 1 else "")
+        rows.append((stats.node, stats.plugin, str(stats.frames), f"{ms:.2f}", rate, served))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    for index, row in enumerate(rows):
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)), file=out)
+        if index == 0:
+            print("  ".join("-" * w for w in widths), file=out)
+    status = "interrupted" if result.interrupted else "done"
+    fps = result.frames / result.seconds if result.seconds > 0 else 0.0
+    where = f", recorded to {result.recording}" if result.recording else ""
+    print(f"{result.spec_name}: {status}, {result.frames} frames in {result.seconds:.2f} s ({fps:.1f} fps){where}", file=out)
+
+
+def _progress(total: int | None, label: str) -> Any:
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="frame", desc=label, file=sys.stderr, leave=False)
+
+
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
+
+
+def cmd_run(args: argparse.Namespace, registry: Registry) -> int:
+    from workbench.executor import Executor
+    from workbench.pipeline import load_graph, package_versions
+
+    graph, bound = load_graph(args.spec, inputs=args.input, overrides=args.set, registry=registry)
+    record = Path(args.record) if args.record else (Path(graph.spec.record.path) if graph.spec.record.path else None)
+    if record is not None:
+        record.parent.mkdir(parents=True, exist_ok=True)
+    executor = Executor(
+        [graph], bound, records=[record], versions=package_versions(registry),
+        replay=Path(args.replay) if args.replay else None,
+        cache_dir=Path(args.cache) if args.cache else None,
+        max_frames=args.frames, on_warning=_warn,
+    )
+    bar: Any = None
+    reached = [0]
+
+    def on_frame(count: int) -> None:
+        nonlocal bar
+        reached[0] = count
+        if bar is None:
+            bar = _progress(executor.length(), graph.spec.name) or False
+        if bar:
+            bar.update(1)
+        elif args.progress_every and count % args.progress_every == 0:
+            print(f"frame {count}", file=sys.stderr, flush=True)
+
+    executor.on_frame = on_frame
+    try:
+        result = executor.run()[0]
+    finally:
+        if bar:
+            bar.close()
+    _print_summary(result)
+    return 130 if result.interrupted else 0
+
+
+def cmd_validate(args: argparse.Namespace, registry: Registry) -> int:
+    from workbench.pipeline import load_graph
+
+    for path in args.spec:
+        graph, _ = load_graph(path, registry=registry, require_inputs=False)
+        print(f"{path}: ok ({len(graph.nodes)} nodes)")
+    return 0
+
+
+def _node_description(registry: Registry, name: str) -> dict[str, Any]:
+    node_type = registry.node_types[name]
+    info = registry.node_plugin.get(name)
+    params = {}
+    for key, fld in node_type.Params.model_fields.items():
+        default = fld.get_default(call_default_factory=True)
+        params[key] = {
+            "type": getattr(fld.annotation, "__name__", str(fld.annotation)),
+            "default": default if isinstance(default, (int, float, str, bool, list, dict, type(None))) else repr(default),
+            "doc": fld.description or "",
+        }
+    return {
+        "name": name,
+        "kind": node_type.kind.value,
+        "plugin": info.name if info else "?",
+        "package": info.distribution if info else "?",
+        "version": info.version if info else "?",
+        "doc": (node_type.doc or (node_type.__doc__ or "")).strip().split("\n")[0],
+        "inputs": {p: {"type": i.type.type_name, "required": i.required} for p, i in node_type.inputs.items()},
+        "outputs": {p: o.type.type_name for p, o in node_type.outputs.items()},
+        "params": params,
+    }
+
+
+def cmd_plugins(args: argparse.Namespace, registry: Registry) -> int:
+    described = [_node_description(registry, n) for n in sorted(registry.node_types)]
+    broken = [{"plugin": p.name, "module": p.module, "error": p.error} for p in registry.plugins if p.error]
+    if args.json:
+        print(json.dumps({"node_types": described, "broken": broken,
+                          "plugins": [{"name": p.name, "package": p.distribution, "version": p.version,
+                                       "node_types": list(p.node_types), "commands": list(p.commands),
+                                       "metrics": list(p.metrics)} for p in registry.plugins if not p.error]},
+                         indent=2))
+        return 0
+    for node in described:
+        print(f"{node['name']}  [{node['kind']}]  {node['package']} {node['version']} ({node['plugin']})")
+        if node["doc"]:
+            print(f"    {node['doc']}")
+        for port, spec in node["inputs"].items():
+            optional = "" if spec["required"] else ", optional"
+            print(f"    in   {port}: {spec['type']}{optional}")
+        for port, type_name in node["outputs"].items():
+            print(f"    out  {port}: {type_name}")
+        for key, param in node["params"].items():
+            print(f"    param {key}: {param['type']} = {param['default']!r}")
+    for item in broken:
+        print(f"broken plugin '{item['plugin']}' ({item['module']}): {item['error']}")
+    return 0
+
+
+def write_schemas(registry: Registry, out: Path) -> list[Path]:
+    """Write the pipeline spec's and every message type's JSON Schema under ``out``."""
+    from workbench.spec import PipelineFile
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "messages").mkdir(exist_ok=True)
+    written = []
+    spec_path = out / "pipeline.schema.json"
+    spec_path.write_text(json.dumps(PipelineFile.model_json_schema(by_alias=True), indent=2, sort_keys=True) + "\n")
+    written.append(spec_path)
+    for name in sorted(registry.message_types):
+        path = out / "messages" / f"{name}.json"
+        path.write_text(json.dumps(registry.message_types[name].json_schema(), indent=2, sort_keys=True) + "\n")
+        written.append(path)
+    return written
+
+
+def cmd_schema(args: argparse.Namespace, registry: Registry) -> int:
+    written = write_schemas(registry, Path(args.out))
+    print(f"wrote {len(written)} schemas to {args.out}")
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace, registry: Registry) -> int:
+    from workbench.recording import describe
+
+    info = describe(Path(args.recording))
+    if args.json:
+        print(json.dumps(info, indent=2, default=str))
+        return 0
+    complete = "complete" if info["complete"] else f"INCOMPLETE (writer stopped; {info['recovered_messages']} messages recovered by scanning)"
+    meta = info.get("metadata", {}).get("workbench", {})
+    rows = [
+        ("file", f"{info['path']} ({info['size_bytes'] / 1e6:.2f} MB, {complete})"),
+        ("library", info.get("library", "")),
+        ("duration", f"{info['duration_s']:.3f} s"),
+        ("messages", str(info["message_count"])),
+    ]
+    if meta:
+        rows.append(("spec", f"{meta.get('spec_name', '?')} ({meta.get('spec_path', '?')})"))
+        rows += [(k, v) for k, v in sorted(meta.items()) if k.startswith("input.")]
+    for key, value in rows:
+        print(f"{key + ':':<13}{value}")
+    channels = info.get("channels", [])
+    width = max((len(c["topic"]) for c in channels), default=10)
+    print(f"channels:    {len(channels)}")
+    for channel in channels:
+        hz = f"{channel['frequency_hz']:.1f} Hz" if channel.get("frequency_hz") else "-"
+        print(f"  {channel['topic']:<{width}}  {channel['message_count']:>7} msgs  {hz:>9}  {channel['schema']}")
+    for attachment in info.get("attachments", []):
+        print(f"attachment:  {attachment['name']} ({attachment['media_type']}, {attachment['size_bytes']} bytes)")
+    return 0
+
+
+def build_parser(registry: Registry) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="workbench", description="Motion Workbench: typed pipelines for motion from video.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = sub.add_parser("run", help="run a pipeline")
+    run.add_argument("spec")
+    run.add_argument("--input", action="append", default=[], metavar="[NAME=]PATH", help="a video, image folder or dataset folder")
+    run.add_argument("--record", metavar="OUT.mcap")
+    run.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    run.add_argument("--frames", type=int, metavar="N")
+    run.add_argument("--replay", metavar="RUN.mcap", help="take recorded outputs of matching upstream nodes instead of recomputing")
+    run.add_argument("--cache", metavar="DIR", help="on-disk cache of node outputs keyed by identity and input hash")
+    run.add_argument("--progress-every", type=int, default=0, metavar="N", help="print 'frame N' every N frames when not on a TTY")
+    run.set_defaults(handler=cmd_run)
+
+    validate = sub.add_parser("validate", help="load and type-check specs")
+    validate.add_argument("spec", nargs="+")
+    validate.set_defaults(handler=cmd_validate)
+
+    plugins = sub.add_parser("plugins", help="list node types, ports and params")
+    plugins.add_argument("--json", action="store_true")
+    plugins.set_defaults(handler=cmd_plugins)
+
+    schema = sub.add_parser("schema", help="write JSON Schemas of the spec and message types")
+    schema.add_argument("--out", default="schemas")
+    schema.set_defaults(handler=cmd_schema)
+
+    inspect = sub.add_parser("inspect", help="channels, counts, schemas and embedded spec of a recording")
+    inspect.add_argument("recording")
+    inspect.add_argument("--json", action="store_true")
+    inspect.set_defaults(handler=cmd_inspect)
+
+    for name, command in sorted(registry.commands.items()):
+        plugin_parser = sub.add_parser(name, help=command.help)
+        command.add_arguments(plugin_parser)
+        plugin_parser.set_defaults(handler=lambda a, r, c=command: c.run(a))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        registry = default_registry()
+        parser = build_parser(registry)
+        args = parser.parse_args(argv)
+        code: int = args.handler(args, registry)
+        return code
+    except WorkbenchError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"error: unexpected {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
