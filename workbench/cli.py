@@ -195,6 +195,39 @@ def cmd_inspect(args: argparse.Namespace, registry: Registry) -> int:
     return 0
 
 
+def _compare_and_report(runs: list[Path], truth: str | None, as_json: bool, report: str | None) -> None:
+    from workbench.compare import compare
+
+    comparison = compare(runs, Path(truth) if truth else None)
+    print(comparison.to_json() if as_json else comparison.table())
+    if report:
+        from workbench.report import write_report
+
+        index = write_report(comparison, Path(report))
+        print(f"report: {index}", file=sys.stderr)
+
+
+def cmd_compare(args: argparse.Namespace, registry: Registry) -> int:
+    _compare_and_report([Path(p) for p in args.runs], args.truth, args.json, args.report)
+    return 0
+
+
+def cmd_ab(args: argparse.Namespace, registry: Registry) -> int:
+    from workbench.ab import run_variants
+
+    out_dir = Path(args.out or (Path(args.report) / "runs" if args.report else "ab-runs"))
+    variants, results = run_variants(
+        args.specs, inputs=args.input, out_dir=out_dir, overrides=args.set,
+        max_frames=args.frames, registry=registry, on_warning=_warn,
+    )
+    for result in results:
+        _print_summary(result, out=sys.stderr if args.json else sys.stdout)
+    if any(r.interrupted for r in results):
+        return 130
+    _compare_and_report([v.record for v in variants], args.truth, args.json, args.report)
+    return 0
+
+
 def build_parser(registry: Registry) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="workbench", description="Motion Workbench: typed pipelines for motion from video.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -227,6 +260,24 @@ def build_parser(registry: Registry) -> argparse.ArgumentParser:
     inspect.add_argument("recording")
     inspect.add_argument("--json", action="store_true")
     inspect.set_defaults(handler=cmd_inspect)
+
+    compare = sub.add_parser("compare", help="metrics of runs side by side, against a truth")
+    compare.add_argument("runs", nargs="+", metavar="RUN.mcap")
+    compare.add_argument("--truth", metavar="TRUTH.mcap")
+    compare.add_argument("--json", action="store_true")
+    compare.add_argument("--report", metavar="DIR", help="write DIR/index.html with plots")
+    compare.set_defaults(handler=cmd_compare)
+
+    ab = sub.add_parser("ab", help="run specs (or an A/B file's variants, or a sweep) together, then compare")
+    ab.add_argument("specs", nargs="+", metavar="SPEC")
+    ab.add_argument("--input", action="append", default=[], metavar="[NAME=]PATH")
+    ab.add_argument("--truth", metavar="TRUTH.mcap")
+    ab.add_argument("--report", metavar="DIR")
+    ab.add_argument("--out", metavar="DIR", help="where the variants' recordings go (default: REPORT/runs)")
+    ab.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    ab.add_argument("--frames", type=int, metavar="N")
+    ab.add_argument("--json", action="store_true")
+    ab.set_defaults(handler=cmd_ab)
 
     for name, command in sorted(registry.commands.items()):
         plugin_parser = sub.add_parser(name, help=command.help)

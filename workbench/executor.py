@@ -255,8 +255,9 @@ class Executor:
     def _open_recorders(self) -> set[int]:
         recorded: set[int] = set()
         for graph, path, extra, mapping in zip(self.graphs, self.records, self.metadata, self.plan.maps, strict=True):
-            if path is None:
+            if path is None:  # nothing recorded: the user wants every node to run
                 self.recorders.append(None)
+                recorded.update(unit.index for unit in mapping.values())
                 continue
             meta = {
                 "spec_name": graph.spec.name,
@@ -265,6 +266,7 @@ class Executor:
                 "versions": json.dumps(self.versions),
                 "max_frames": str(self.max_frames or ""),
                 **{f"input.{k}": v for k, v in self.inputs.items()},
+                **({"truth": str(Path(self.inputs["truth"]).resolve())} if "truth" in self.inputs else {}),
                 **extra,
             }
             recorder = Recorder(
