@@ -1,8 +1,9 @@
 """From a spec path and the CLI's words to a checked graph, and running it.
 
 ``--input PATH`` binds the spec's first declared input; ``--input NAME=PATH`` any one. A *dataset
-folder* (a directory of named files) binds every file by its stem: ``DIR/video.mp4`` is
-``input.video`` and ``DIR/truth.mcap`` is ``input.truth``.
+folder* (a directory holding ``truth.mcap`` or a file named after an input) binds its files by
+stem: ``DIR/video.mp4`` is ``input.video`` and ``DIR/truth.mcap`` is ``input.truth``. Any other
+directory (a folder of images) is bound as it is.
 """
 
 from __future__ import annotations
@@ -36,13 +37,12 @@ def parse_inputs(spec: Spec, given: Sequence[str]) -> dict[str, str]:
         if not sep or "/" in name or not name.isidentifier():
             name, value = (declared[0] if declared else "video"), word
         path = Path(value)
-        if path.is_dir():
-            folder = dataset_inputs(path)
-            if name not in folder and declared and declared[0] == name:
-                media = [k for k, v in folder.items() if not v.endswith(".mcap")]
-                if media:
-                    folder[name] = folder.pop(media[0])
-            bound.update({k: v for k, v in folder.items() if k in spec.inputs or k == "truth"})
+        named = dataset_inputs(path) if path.is_dir() else {}
+        if any(k in spec.inputs or k == "truth" for k in named):
+            media = [k for k, v in named.items() if not v.endswith(".mcap")]
+            if name not in named and media:
+                named[name] = named.pop(media[0])
+            bound.update({k: v for k, v in named.items() if k in spec.inputs or k == "truth"})
             if name not in bound:
                 raise InputError(f"input '{name}': dataset folder '{path}' holds no file for it")
         elif not path.exists():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from typing import ClassVar
 
@@ -145,6 +146,24 @@ class FailAt(Node):
         return {"y": x}
 
 
+class SleepParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    seconds: float = Field(0.01, ge=0)
+
+
+class Sleep(Node):
+    """Passes its input on after sleeping: a stand-in for a slow node."""
+
+    name: ClassVar[str] = "example.sleep"
+    inputs = {"x": Input(Number)}
+    outputs = {"y": Output(Number)}
+    Params = SleepParams
+
+    def process(self, frame: int, x: Number) -> dict[str, Message]:
+        time.sleep(self.params.seconds)
+        return {"y": x}
+
+
 class Label(Node):
     """A Text message per frame: a port type that a Number input must reject."""
 
@@ -158,7 +177,7 @@ class Label(Node):
 
 @hookimpl
 def register_node_types(register):  # type: ignore[no-untyped-def]
-    for node_type in (Counter, Scale, Add, WindowSum, RunningSum, FailAt, Label):
+    for node_type in (Counter, Scale, Add, WindowSum, RunningSum, FailAt, Sleep, Label):
         register(node_type)
 
 
