@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 import traceback
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,28 @@ def _print_summary(result: RunResult, out: Any = sys.stdout) -> None:
     fps = result.frames / result.seconds if result.seconds > 0 else 0.0
     where = f", recorded to {result.recording}" if result.recording else ""
     print(f"{result.spec_name}: {status}, {result.frames} frames in {result.seconds:.2f} s ({fps:.1f} fps){where}", file=out)
+
+
+@contextlib.contextmanager
+def stdout_to_stderr() -> Iterator[None]:
+    """Send what C extensions print on file descriptor 1 to stderr while plugins load and run.
+
+    Some compiled libraries print banners at import or connect time; stdout then carries only
+    the command's own output, so ``--json`` stays parseable.
+    """
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real stdout (embedded use): nothing to protect
+        yield
+        return
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _progress(total: int | None, label: str) -> Any:
@@ -74,7 +98,8 @@ def cmd_run(args: argparse.Namespace, registry: Registry) -> int:
 
     executor.on_frame = on_frame
     try:
-        result = executor.run()[0]
+        with stdout_to_stderr():
+            result = executor.run()[0]
     finally:
         if bar:
             bar.close()
@@ -216,10 +241,11 @@ def cmd_ab(args: argparse.Namespace, registry: Registry) -> int:
     from workbench.ab import run_variants
 
     out_dir = Path(args.out or (Path(args.report) / "runs" if args.report else "ab-runs"))
-    variants, results = run_variants(
-        args.specs, inputs=args.input, out_dir=out_dir, overrides=args.set,
-        max_frames=args.frames, registry=registry, on_warning=_warn,
-    )
+    with stdout_to_stderr():
+        variants, results = run_variants(
+            args.specs, inputs=args.input, out_dir=out_dir, overrides=args.set,
+            max_frames=args.frames, registry=registry, on_warning=_warn,
+        )
     for result in results:
         _print_summary(result, out=sys.stderr if args.json else sys.stdout)
     if any(r.interrupted for r in results):
@@ -290,7 +316,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
-        registry = default_registry()
+        with stdout_to_stderr():
+            registry = default_registry()
         parser = build_parser(registry)
         args = parser.parse_args(argv)
         code: int = args.handler(args, registry)
