@@ -36,24 +36,26 @@ def _print_summary(result: RunResult, out: Any = sys.stdout) -> None:
 
 
 @contextlib.contextmanager
-def stdout_to_stderr() -> Iterator[None]:
-    """Send what C extensions print on file descriptor 1 to stderr while plugins load and run.
+def native_banners_discarded() -> Iterator[None]:
+    """Discard what compiled libraries print on file descriptor 2 while plugins are imported.
 
-    Some compiled libraries print banners at import or connect time; stdout then carries only
-    the command's own output, so ``--json`` stays parseable.
+    Some print a build banner at import; a user's terminal should show only our one-sentence
+    errors. A plugin that fails to import is still reported: its exception is kept, not printed.
     """
-    sys.stdout.flush()
+    sys.stderr.flush()
     try:
-        saved = os.dup(1)
-    except OSError:  # no real stdout (embedded use): nothing to protect
+        saved = os.dup(2)
+    except OSError:  # no real stderr (embedded use): nothing to quieten
         yield
         return
-    os.dup2(2, 1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 2)
+    os.close(devnull)
     try:
         yield
     finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
+        sys.stderr.flush()
+        os.dup2(saved, 2)
         os.close(saved)
 
 
@@ -98,8 +100,7 @@ def cmd_run(args: argparse.Namespace, registry: Registry) -> int:
 
     executor.on_frame = on_frame
     try:
-        with stdout_to_stderr():
-            result = executor.run()[0]
+        result = executor.run()[0]
     finally:
         if bar:
             bar.close()
@@ -241,11 +242,10 @@ def cmd_ab(args: argparse.Namespace, registry: Registry) -> int:
     from workbench.ab import run_variants
 
     out_dir = Path(args.out or (Path(args.report) / "runs" if args.report else "ab-runs"))
-    with stdout_to_stderr():
-        variants, results = run_variants(
-            args.specs, inputs=args.input, out_dir=out_dir, overrides=args.set,
-            max_frames=args.frames, registry=registry, on_warning=_warn,
-        )
+    variants, results = run_variants(
+        args.specs, inputs=args.input, out_dir=out_dir, overrides=args.set,
+        max_frames=args.frames, registry=registry, on_warning=_warn,
+    )
     for result in results:
         _print_summary(result, out=sys.stderr if args.json else sys.stdout)
     if any(r.interrupted for r in results):
@@ -316,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
-        with stdout_to_stderr():
+        with native_banners_discarded():
             registry = default_registry()
         parser = build_parser(registry)
         args = parser.parse_args(argv)
