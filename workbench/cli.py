@@ -221,21 +221,13 @@ def cmd_inspect(args: argparse.Namespace, registry: Registry) -> int:
     return 0
 
 
-def _compare_and_report(runs: list[Path], truth: str | None, as_json: bool, report: str | None) -> None:
-    from workbench.compare import compare
-
-    comparison = compare(runs, Path(truth) if truth else None)
-    print(comparison.to_json() if as_json else comparison.table())
-    if report:
-        from workbench.report import write_report
-
-        index = write_report(comparison, Path(report))
-        print(f"report: {index}", file=sys.stderr)
-
-
 def cmd_compare(args: argparse.Namespace, registry: Registry) -> int:
-    _compare_and_report([Path(p) for p in args.runs], args.truth, args.json, args.report)
-    return 0
+    from workbench.compare import run_compare_cli
+
+    return run_compare_cli(
+        [Path(p) for p in args.runs], Path(args.truth) if args.truth else None, args.json,
+        Path(args.report) if args.report else None,
+    )
 
 
 def cmd_ab(args: argparse.Namespace, registry: Registry) -> int:
@@ -250,8 +242,12 @@ def cmd_ab(args: argparse.Namespace, registry: Registry) -> int:
         _print_summary(result, out=sys.stderr if args.json else sys.stdout)
     if any(r.interrupted for r in results):
         return 130
-    _compare_and_report([v.record for v in variants], args.truth, args.json, args.report)
-    return 0
+    from workbench.compare import run_compare_cli
+
+    return run_compare_cli(
+        [v.record for v in variants], Path(args.truth) if args.truth else None, args.json,
+        Path(args.report) if args.report else None,
+    )
 
 
 def build_parser(registry: Registry) -> argparse.ArgumentParser:
