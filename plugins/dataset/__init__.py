@@ -11,6 +11,7 @@ from plugins.dataset.placement import VIEW_AZIMUTHS, view_azimuth, view_label
 from plugins.dataset.render import RenderedFrame, render_clip
 from plugins.dataset.source import RenderedSource
 from plugins.dataset.truth import TRUTH_TOPICS, truth_messages
+from plugins.dataset.truth_source import TruthSource
 from workbench import hookimpl
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
     "DatasetCommand",
     "RenderedFrame",
     "RenderedSource",
+    "TruthSource",
     "contact_sheet",
     "render_clip",
     "render_to_directory",
@@ -31,6 +33,7 @@ __all__ = [
 @hookimpl
 def register_node_types(register):  # type: ignore[no-untyped-def]
     register(RenderedSource)
+    register(TruthSource)
 
 
 @hookimpl
