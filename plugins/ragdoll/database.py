@@ -1,0 +1,240 @@
+"""The motion-capture pose database: descriptors of every capture frame, a k-d tree, action labels.
+
+Paper 001, Sec. 2: the captures are "recalculated to meet the same angle representation used for
+our ragdolls"; every pose carries its sequence's action label; the nearest neighbour of the
+ragdoll's descriptor is the prediction, and its label is the frame's action. The prediction is the
+*successor* of the matched capture frame (the pose one frame later), since it steers the next frame.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from plugins.ragdoll.descriptor import (
+    DESCRIPTOR_VERSION,
+    canonical_pose,
+    mirror_canonical,
+    pose_descriptor,
+    temporal_descriptor,
+)
+
+
+@dataclass(frozen=True)
+class Clip:
+    """One capture: joints (T, 15, 3) world y-up metres in JOINTS order, its frame time and action."""
+
+    name: str
+    joints: np.ndarray
+    frame_time: float
+    action: str
+
+
+@dataclass(frozen=True)
+class DatabaseConfig:
+    """What a database depends on besides its clips (part of the cache key)."""
+
+    fps: float = 30.0
+    history: int = 1
+    temporal: str = "stack"
+    temporal_weight: float = 1.0
+    mirror: bool = True
+
+
+def resample_joints(joints: np.ndarray, frame_time: float, fps: float) -> np.ndarray:
+    """Joints (T, 15, 3) sampled every ``frame_time`` s, linearly re-sampled at ``fps``."""
+    j = np.asarray(joints, dtype=np.float64)
+    duration = (len(j) - 1) * frame_time
+    count = max(int(np.floor(duration * fps + 1e-9)) + 1, 1)
+    source = np.minimum(np.arange(count) / fps / frame_time, len(j) - 1)
+    lower = np.floor(source).astype(int)
+    upper = np.minimum(lower + 1, len(j) - 1)
+    fraction = (source - lower)[:, None, None]
+    return (1.0 - fraction) * j[lower] + fraction * j[upper]
+
+
+@dataclass(frozen=True)
+class Match:
+    """A database answer: the voted label and its vote share, and the matched entry."""
+
+    label: str
+    score: float
+    index: int
+    distance: float
+
+
+class MotionDatabase:
+    """Descriptors of every frame of every clip (and their mirror images), in a cKDTree.
+
+    Attributes
+    ----------
+    descriptors : (N, D) array
+    labels : (N,) array of str, each entry's clip action
+    clip_of : (N,) int array, index into ``clip_names``
+    frame_of : (N,) int array, frame within its clip (at ``config.fps``)
+    next_poses : (N, 15, 3) array, canonical pose (:func:`canonical_pose`) one frame later
+    """
+
+    def __init__(
+        self,
+        descriptors: np.ndarray,
+        labels: np.ndarray,
+        clip_of: np.ndarray,
+        frame_of: np.ndarray,
+        next_poses: np.ndarray,
+        clip_names: list[str],
+        config: DatabaseConfig,
+    ) -> None:
+        self.descriptors = descriptors
+        self.labels = labels
+        self.clip_of = clip_of
+        self.frame_of = frame_of
+        self.next_poses = next_poses
+        self.clip_names = clip_names
+        self.config = config
+        self.tree = cKDTree(descriptors)
+
+    @property
+    def actions(self) -> list[str]:
+        """The label set: the actions of the database's clips."""
+        return sorted(set(self.labels.tolist()))
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    @classmethod
+    def build(cls, clips: Iterable[Clip], config: DatabaseConfig = DatabaseConfig()) -> MotionDatabase:
+        """Compute the descriptors of all frames of ``clips`` at ``config.fps``."""
+        descriptors, labels, clip_of, frame_of, next_poses, names = [], [], [], [], [], []
+        for c, clip in enumerate(clips):
+            names.append(clip.name)
+            joints = resample_joints(clip.joints, clip.frame_time, config.fps)
+            canonical = canonical_pose(joints)
+            variants = [canonical, mirror_canonical(canonical)] if config.mirror else [canonical]
+            for pose in variants:
+                single = pose_descriptor(pose)
+                descriptors.append(
+                    temporal_descriptor(single, config.history, config.temporal, config.temporal_weight)
+                )
+                successor = np.minimum(np.arange(len(pose)) + 1, len(pose) - 1)
+                next_poses.append(pose[successor])
+                labels.extend([clip.action] * len(pose))
+                clip_of.append(np.full(len(pose), c))
+                frame_of.append(np.arange(len(pose)))
+        if not descriptors:
+            raise ValueError("a motion database needs at least one clip")
+        return cls(
+            np.concatenate(descriptors), np.array(labels), np.concatenate(clip_of),
+            np.concatenate(frame_of), np.concatenate(next_poses), names, config,
+        )
+
+    @classmethod
+    def cached(
+        cls, clips: list[Clip], config: DatabaseConfig = DatabaseConfig(), cache_dir: str | None = None
+    ) -> MotionDatabase:
+        """:meth:`build`, or load it from ``cache_dir`` when the clips and config are unchanged.
+
+        The key hashes every clip's joints, frame time and action, the config and
+        :data:`DESCRIPTOR_VERSION`; the default directory is ``~/.cache/motion-workbench/ragdoll``
+        (``$XDG_CACHE_HOME`` honoured).
+        """
+        path = Path(cache_dir or _default_cache_dir()) / f"motion-db-{database_key(clips, config)}.npz"
+        if path.is_file():
+            try:
+                return cls.load(path, config)
+            except (OSError, ValueError, KeyError):
+                path.unlink(missing_ok=True)
+        db = cls.build(clips, config)
+        db.save(path)
+        return db
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_name(target.name + f".{os.getpid()}.tmp.npz")
+        np.savez(
+            partial, descriptors=self.descriptors, labels=self.labels, clip_of=self.clip_of,
+            frame_of=self.frame_of, next_poses=self.next_poses, clip_names=np.array(self.clip_names),
+        )
+        # Atomic, so two runs building the same database at once never read a half-written file.
+        os.replace(partial, target)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], config: DatabaseConfig) -> MotionDatabase:
+        with np.load(path, allow_pickle=False) as data:
+            return cls(
+                data["descriptors"], data["labels"], data["clip_of"], data["frame_of"],
+                data["next_poses"], data["clip_names"].tolist(), config,
+            )
+
+    def query(self, descriptors: np.ndarray, k: int = 1) -> list[Match]:
+        """The prediction for each descriptor (M, D): majority label of its ``k`` nearest.
+
+        ``k=1`` is the paper's nearest neighbour. Ties go to the nearer neighbour's label.
+        """
+        q = np.atleast_2d(np.asarray(descriptors, dtype=np.float64))
+        kk = max(1, min(k, len(self)))
+        distances, indices = self.tree.query(q, k=kk)
+        distances = distances.reshape(len(q), kk)
+        indices = indices.reshape(len(q), kk)
+        if kk == 1:
+            return [
+                Match(str(self.labels[i]), 1.0, int(i), float(d))
+                for i, d in zip(indices[:, 0], distances[:, 0], strict=True)
+            ]
+        matches = []
+        for dist, idx in zip(distances, indices, strict=True):
+            votes = self.labels[idx]
+            values, first, counts = np.unique(votes, return_index=True, return_counts=True)
+            # Most votes wins; among equals, the label whose first vote is nearest.
+            best = np.lexsort((first, -counts))[0]
+            matches.append(Match(str(values[best]), float(counts[best] / kk), int(idx[0]), float(dist[0])))
+        return matches
+
+
+def database_key(clips: list[Clip], config: DatabaseConfig) -> str:
+    """A content hash of the clips, the config and the descriptor version (16 hex digits)."""
+    h = hashlib.sha256()
+    h.update(f"v{DESCRIPTOR_VERSION}|{config!r}".encode())
+    for clip in clips:
+        h.update(f"|{clip.name}|{clip.action}|{clip.frame_time!r}|".encode())
+        h.update(np.ascontiguousarray(clip.joints, dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def _default_cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "motion-workbench" / "ragdoll"
+
+
+def library_clips(names: Iterable[str] | None = None, actions: Iterable[str] | None = None) -> list[Clip]:
+    """Clips from the motion-capture library (:mod:`plugins.mocap`), optionally restricted.
+
+    Parameters
+    ----------
+    names : clip names or motion-file paths; default every clip of ``clip_names()``.
+    actions : keep only clips with these action labels (e.g. the paper's stand, walk, run).
+    """
+    from plugins.mocap import clip_names, load_clip
+
+    wanted = set(actions) if actions is not None else None
+    clips = []
+    for name in list(names) if names is not None else clip_names():
+        motion = load_clip(name)
+        if wanted is not None and motion.action not in wanted:
+            continue
+        clips.append(Clip(str(name), motion.joint_positions(), float(motion.frame_time), motion.action))
+    if not clips:
+        raise ValueError(f"no motion-capture clip has an action in {sorted(wanted or [])}")
+    return clips
+
+
+def clips_from_arrays(arrays: Mapping[str, tuple[np.ndarray, float, str]]) -> list[Clip]:
+    """Clips from ``{name: (joints (T, 15, 3), frame_time, action)}``."""
+    return [Clip(name, np.asarray(j, dtype=np.float64), float(ft), a) for name, (j, ft, a) in arrays.items()]

@@ -1,0 +1,139 @@
+"""The pose descriptor: relative angles between bodies, independent of position, size and heading.
+
+Paper 001, Sec. 2: "the relative angles between the ragdoll's body parts are calculated to obtain a
+pose representation independent from global position and size and length of body parts", and the
+motion-capture database is recalculated into the same representation. Here it is computed from the
+15 joint positions, so one function serves the ragdoll and every capture frame: each bone's unit
+direction in the body's heading frame (up, and the person's left projected off the vertical). Bone
+lengths, the position and the heading (rotation about the vertical) drop out; the lean of the
+trunk — how a runner differs from a walker — stays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from plugins.messages import JOINTS
+from plugins.ragdoll.body import JOINT_INDEX, stature
+
+DESCRIPTOR_VERSION = 1
+"""Bumped whenever the descriptor changes, so cached databases are rebuilt."""
+
+BONES: tuple[tuple[str, str], ...] = (
+    ("pelvis", "neck"), ("neck", "head"),
+    ("neck", "shoulder_l"), ("neck", "shoulder_r"),
+    ("shoulder_l", "elbow_l"), ("shoulder_r", "elbow_r"),
+    ("elbow_l", "wrist_l"), ("elbow_r", "wrist_r"),
+    ("pelvis", "hip_l"), ("pelvis", "hip_r"),
+    ("hip_l", "knee_l"), ("hip_r", "knee_r"),
+    ("knee_l", "ankle_l"), ("knee_r", "ankle_r"),
+)
+"""The 14 bones whose directions make the descriptor (3 numbers each: 42 in all)."""
+
+_PROXIMAL = np.array([JOINT_INDEX[a] for a, _ in BONES])
+_DISTAL = np.array([JOINT_INDEX[b] for _, b in BONES])
+_MIRROR = np.array([
+    JOINT_INDEX[n[:-2] + ("_r" if n.endswith("_l") else "_l")] if n[-2:] in ("_l", "_r") else i
+    for i, n in enumerate(JOINTS)
+])
+Y_UP = np.array([0.0, 1.0, 0.0])
+
+
+def heading_frame(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
+    """Rotation (…, 3, 3) whose columns are the person's left, up and forward axes.
+
+    Left is the mean of the hip and shoulder lines (right → left) with its vertical part removed;
+    forward = left × up. The frame therefore turns with the person's heading only.
+
+    Parameters
+    ----------
+    joints : (..., 15, 3) array in JOINTS order.
+    up : (3,) array, the world's up direction in the joints' frame (y for captures; in the camera
+        frame, the camera rotation applied to y).
+    """
+    j = np.asarray(joints, dtype=np.float64)
+    u = np.asarray(up, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    i = JOINT_INDEX
+    lateral = (j[..., i["hip_l"], :] - j[..., i["hip_r"], :]) + (
+        j[..., i["shoulder_l"], :] - j[..., i["shoulder_r"], :]
+    )
+    lateral = lateral - np.sum(lateral * u, axis=-1, keepdims=True) * u
+    lateral = lateral / np.maximum(np.linalg.norm(lateral, axis=-1, keepdims=True), 1e-9)
+    upward = np.broadcast_to(u, lateral.shape)
+    # forward = lateral × up, written out: np.cross costs more than the rest for a single pose.
+    lx, ly, lz = lateral[..., 0], lateral[..., 1], lateral[..., 2]
+    forward = np.stack([ly * u[2] - lz * u[1], lz * u[0] - lx * u[2], lx * u[1] - ly * u[0]], axis=-1)
+    return np.stack([lateral, upward, forward], axis=-1)
+
+
+def canonical_pose(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
+    """Joints (…, 15, 3) in the heading frame, pelvis at the origin, in units of :func:`stature`."""
+    j = np.asarray(joints, dtype=np.float64)
+    frame = heading_frame(j, up)
+    centred = j - j[..., JOINT_INDEX["pelvis"], None, :]
+    local = np.einsum("...ji,...nj->...ni", frame, centred)
+    return local / np.maximum(stature(j), 1e-9)[..., None, None]
+
+
+def mirror_canonical(canonical: np.ndarray) -> np.ndarray:
+    """The left-right mirror image of canonical poses (…, 15, 3): x negated, sides swapped."""
+    mirrored = np.array(canonical, dtype=np.float64)[..., _MIRROR, :]
+    mirrored[..., 0] *= -1.0
+    return mirrored
+
+
+def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
+    """The pose descriptor (…, 42) of paper 001: bone directions relative to the heading frame.
+
+    Invariant to translation, uniform scale, bone lengths and rotation about ``up``. The Euclidean
+    distance between two descriptors is, per bone, the chord of the angle between the bones'
+    directions, so nearest neighbours are nearest in relative angles.
+
+    Parameters
+    ----------
+    joints : (..., 15, 3) array in JOINTS order (any units, any frame).
+    up : (3,) array, the up direction in that frame.
+
+    Returns
+    -------
+    (..., 42) array: 14 unit vectors (:data:`BONES`), flattened.
+
+    Examples
+    --------
+    >>> from plugins.ragdoll.body import rest_joints
+    >>> d = pose_descriptor(rest_joints())
+    >>> bool(np.allclose(d[:3], [0.0, 1.0, 0.0]))  # the spine points up
+    True
+    """
+    local = canonical_pose(joints, up)
+    bones = local[..., _DISTAL, :] - local[..., _PROXIMAL, :]
+    bones = bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-9)
+    return bones.reshape(*bones.shape[:-2], 3 * len(BONES))
+
+
+def temporal_descriptor(
+    descriptors: np.ndarray, history: int, mode: str = "stack", weight: float = 1.0
+) -> np.ndarray:
+    """Descriptors (T, D) of consecutive frames to ones that also see the previous frames.
+
+    The paper's named next step, "predictions that use the previous frames". ``mode="stack"``
+    appends the descriptors of frames t−1 … t−history+1; ``mode="velocity"`` appends the differences
+    d_t − d_{t−k} for k = 1 … history−1. ``weight`` scales the appended part (0 ignores it). Frames
+    before the first repeat it. ``history=1`` returns the input.
+
+    Returns
+    -------
+    (T, D · history) array.
+    """
+    d = np.asarray(descriptors, dtype=np.float64)
+    if history <= 1:
+        return d
+    if mode not in ("stack", "velocity"):
+        raise ValueError(f"temporal mode must be 'stack' or 'velocity', not '{mode}'")
+    t = np.arange(len(d))
+    parts = [d]
+    for k in range(1, history):
+        past = d[np.maximum(t - k, 0)]
+        parts.append(weight * (past if mode == "stack" else d - past))
+    return np.concatenate(parts, axis=-1)

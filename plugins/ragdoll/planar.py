@@ -1,0 +1,181 @@
+"""The pymunk ragdoll: the same 17 bodies, flattened into the image plane — the cheap backend.
+
+The ragdoll lives in a plane parallel to the image at the person's depth, in either the frontal
+plane (the person faces the camera) or the sagittal plane (the person walks across the image, as
+in the paper's PETS sequence). Each joint keeps only the degree of freedom whose axis is normal to
+that plane, with its range from :data:`plugins.ragdoll.body.BODY_SPECS`
+(:class:`pymunk.PivotJoint` + :class:`pymunk.RotaryLimitJoint`); the other DOFs are locked. Forces
+are 2D: the in-plane part of the 3D forces the controller computes. The camera is taken as upright
+(image y is world down).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+from scipy.spatial.transform import Rotation
+
+from plugins.ragdoll.backend import ForceField, Placement, body_dimensions, body_inertia
+from plugins.ragdoll.body import (
+    BODIES,
+    BODY_INDEX,
+    BODY_SPECS,
+    JOINT_BODY,
+    JOINT_INDEX,
+    body_masses,
+    rest_joints,
+)
+
+_UP = np.array([0.0, -1.0, 0.0])
+_NORMAL = np.array([0.0, 0.0, -1.0])  # pymunk's +angle (x → −y, counter-clockwise) turns about −z
+
+
+def planar_axes(plane: str, facing: int = 1) -> np.ndarray:
+    """Body axes (columns: left, up, forward) in the camera frame for a planar ragdoll.
+
+    ``plane="frontal"``: facing the camera. ``plane="sagittal"``: seen from the side, facing image
+    right (``facing=1``) or left (``facing=-1``).
+    """
+    if plane == "frontal":
+        left, forward = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])
+    elif plane == "sagittal":
+        forward = np.array([float(np.sign(facing) or 1.0), 0.0, 0.0])
+        left = np.cross(_UP, forward)
+    else:
+        raise ValueError(f"plane must be 'frontal' or 'sagittal', not '{plane}'")
+    return np.stack([left, _UP, forward], axis=1)
+
+
+def planar_limits(axes: np.ndarray) -> np.ndarray:
+    """(17, 2) in-plane range (radians) of each body's rotation relative to its parent.
+
+    A DOF counts when its axis, carried to the camera frame by ``axes``, is normal to the image;
+    its sign follows from pymunk's counter-clockwise angles. Bodies without such a DOF are locked.
+    """
+    out = np.zeros((len(BODIES), 2))
+    for b, spec in enumerate(BODY_SPECS):
+        for dof in spec.dofs:
+            s = float(np.dot(axes @ np.asarray(dof.axis), _NORMAL))
+            if abs(s) > 0.5:
+                out[b] = np.sort(np.radians([dof.lower_deg, dof.upper_deg]) * np.sign(s))
+    return out
+
+
+class PymunkRagdoll:
+    """A planar ragdoll in its own :class:`pymunk.Space`, simulated in camera-frame metres.
+
+    Parameters
+    ----------
+    height : float
+        Stature in metres.
+    pelvis : (3,) array
+        Pelvis joint in the camera frame; its depth is the plane's.
+    plane, facing : see :func:`planar_axes`.
+    total_mass : float, optional
+        70 kg scaled with the cube of ``height`` / 1.75 m by default.
+    timestep : float
+        Sub-step in seconds.
+    damping : float
+        Velocity decay rate (1/s): pymunk keeps ``exp(−damping)`` of a velocity per second. The
+        default damps the ray springs (≈ 30 rad/s) near critically.
+    iterations : int
+        pymunk's constraint-solver iterations.
+    """
+
+    def __init__(
+        self,
+        height: float,
+        pelvis: np.ndarray,
+        *,
+        plane: str = "sagittal",
+        facing: int = 1,
+        total_mass: float | None = None,
+        timestep: float = 1.0 / 120.0,
+        damping: float = 40.0,
+        iterations: int = 10,
+    ) -> None:
+        self.height = float(height)
+        mass = total_mass if total_mass is not None else 70.0 * (self.height / 1.75) ** 3
+        self.masses = body_masses(mass)
+        self.timestep = timestep
+        self.axes = planar_axes(plane, facing)
+        self.placement = Placement(np.asarray(pelvis, dtype=np.float64), self.axes)
+        self.space = pymunk.Space()
+        self.space.iterations = iterations
+        self.space.damping = float(np.exp(-damping))
+        self._build()
+
+    def _build(self) -> None:
+        h = self.height
+        rest_centres = self.placement.to_camera(np.array([s.centre for s in BODY_SPECS]), h)
+        rest_points = self.placement.to_camera(np.array([s.joint_point for s in BODY_SPECS]), h)
+        joints = self.placement.to_camera(rest_joints(), h)
+        dims = body_dimensions(h)
+        normal_local = self.axes.T @ np.array([0.0, 0.0, 1.0])
+        self.bodies: list[pymunk.Body] = []
+        for b, spec in enumerate(BODY_SPECS):
+            inertia = body_inertia(self.masses[b], *dims[b][:2], spec.axis)
+            body = pymunk.Body(float(self.masses[b]), float(np.sum(inertia * normal_local**2)))
+            body.position = (float(rest_centres[b, 0]), float(-rest_centres[b, 1]))
+            self.bodies.append(body)
+        self.space.add(*self.bodies)
+        limits = planar_limits(self.axes)
+        for b, spec in enumerate(BODY_SPECS):
+            if spec.parent is None:
+                continue
+            parent = self.bodies[BODY_INDEX[spec.parent]]
+            pivot = (float(rest_points[b, 0]), float(-rest_points[b, 1]))
+            hinge = pymunk.PivotJoint(parent, self.bodies[b], pivot)
+            limit = pymunk.RotaryLimitJoint(parent, self.bodies[b], float(limits[b, 0]), float(limits[b, 1]))
+            hinge.collide_bodies = limit.collide_bodies = False
+            self.space.add(hinge, limit)
+        self.limits = limits
+        # Joints as offsets from the centre of the body that carries them (head: the head itself).
+        carrier = np.array([
+            BODY_INDEX[JOINT_BODY[n]] if n in JOINT_BODY else BODY_INDEX["head"] for n in JOINT_INDEX
+        ])
+        self._carrier = carrier
+        offset = joints - rest_centres[carrier]
+        self._joint_offsets = np.stack([offset[:, 0], -offset[:, 1]], axis=1)
+        self._joint_depth = joints[:, 2]
+        self._centre_depth = rest_centres[:, 2]
+
+    def _planar(self) -> tuple[np.ndarray, np.ndarray]:
+        positions = np.array([tuple(b.position) for b in self.bodies])
+        angles = np.array([b.angle for b in self.bodies])
+        return positions, angles
+
+    def relative_angles(self) -> np.ndarray:
+        """(17,) each body's angle relative to its parent (0 for the pelvis), radians."""
+        _, angles = self._planar()
+        parents = [BODY_INDEX[s.parent] if s.parent else b for b, s in enumerate(BODY_SPECS)]
+        return angles - angles[parents]
+
+    def _to_camera(self, positions: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        centres = np.column_stack([positions[:, 0], -positions[:, 1], self._centre_depth])
+        a = angles[self._carrier]
+        cos, sin = np.cos(a), np.sin(a)
+        ox, oy = self._joint_offsets[:, 0], self._joint_offsets[:, 1]
+        px = positions[self._carrier, 0] + cos * ox - sin * oy
+        py = positions[self._carrier, 1] + sin * ox + cos * oy
+        joints = np.column_stack([px, -py, self._joint_depth])
+        return centres, joints
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._to_camera(*self._planar())
+
+    def orientations(self) -> np.ndarray:
+        _, angles = self._planar()
+        spin = Rotation.from_rotvec(angles[:, None] * _NORMAL[None, :])
+        return (spin * Rotation.from_matrix(self.axes)).as_quat()
+
+    def simulate(self, forces: ForceField, steps: int) -> None:
+        for _ in range(steps):
+            centres, joints = self._to_camera(*self._planar())
+            force = forces(centres, joints)
+            for body, (fx, fy) in zip(self.bodies, force[:, :2].tolist(), strict=True):
+                body.force = (fx, -fy)
+            self.space.step(self.timestep)
+
+    def close(self) -> None:
+        self.space.remove(*self.space.constraints, *self.space.bodies)

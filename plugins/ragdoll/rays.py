@@ -1,0 +1,225 @@
+"""Rays from the virtual camera through body-part hints, which of them to follow, and their forces.
+
+Paper 001, Sec. 2 and Fig. 3: each 2D hint becomes a 3D ray from the camera centre; per frame a
+subset is chosen (one head, two feet, one torso, ...) — the closer a ray to the ragdoll's matching
+body and the higher its reliability, the likelier it joins; each chosen ray pulls the centre of mass
+``c`` of its bodies toward the nearest point ``p`` on the ray, with a force proportional to
+``|p − c|``. Everything here is in the camera frame (OpenCV axes, metres; the centre at the origin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plugins.messages import Camera
+from plugins.ragdoll.body import BODY_INDEX, BODY_SPECS, JOINT_BODY
+
+ASSUMED_FOCAL = 1.0
+"""Focal length, in image widths, of the camera assumed when none is given (≈ 53° field of view)."""
+
+
+def assumed_camera(width: int, height: int, focal: float = ASSUMED_FOCAL) -> Camera:
+    """An upright pinhole camera at the world origin for an image of ``width`` × ``height``.
+
+    On real video the intrinsics are unknown; the principal point is the image centre and the focal
+    length ``focal`` image widths. World y-up becomes camera y-down and the camera looks along world
+    −z, so the rotation is diag(1, −1, −1).
+    """
+    f = focal * width
+    return Camera(
+        width=width, height=height, fx=f, fy=f, cx=width / 2.0, cy=height / 2.0,
+        rotation=np.diag([1.0, -1.0, -1.0]), translation=np.zeros(3),
+    )
+
+
+def camera_up(camera: Camera) -> np.ndarray:
+    """World up (+y) expressed in the camera frame."""
+    return np.asarray(camera.rotation, dtype=np.float64) @ np.array([0.0, 1.0, 0.0])
+
+
+def nearest_point_on_ray(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """The point of each ray (from the origin, unit ``directions``) nearest to each of ``points``.
+
+    ``p = max(0, c·d) d``: rays start at the camera centre, so points behind it map to the centre.
+
+    Parameters
+    ----------
+    points : (..., 3) array
+    directions : (..., 3) array of unit vectors (broadcast against ``points``)
+
+    Returns
+    -------
+    (..., 3) array
+
+    Examples
+    --------
+    >>> nearest_point_on_ray(np.array([1.0, 2.0, 5.0]), np.array([0.0, 0.0, 1.0]))
+    array([0., 0., 5.])
+    """
+    c = np.asarray(points, dtype=np.float64)
+    d = np.asarray(directions, dtype=np.float64)
+    along = np.maximum(np.sum(c * d, axis=-1, keepdims=True), 0.0)
+    return along * d
+
+
+def ray_distance(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Distance (...,) from each point to its ray (see :func:`nearest_point_on_ray`)."""
+    return np.linalg.norm(nearest_point_on_ray(points, directions) - points, axis=-1)
+
+
+def ray_force(centres: np.ndarray, directions: np.ndarray, gain: float | np.ndarray) -> np.ndarray:
+    """The ray force of paper 001, Fig. 3: ``gain · (p − c)``, ``p`` the ray's point nearest ``c``.
+
+    Directed from the centre of mass ``c`` of a ray's bodies toward the ray, its length
+    proportional to ``|p − c|``.
+
+    Parameters
+    ----------
+    centres : (..., 3) array
+        Centres of mass ``c`` of the bodies each ray pulls.
+    directions : (..., 3) array
+        Unit ray directions from the camera centre.
+    gain : float or (...,) array
+        Stiffness (N/m; pass mass × an acceleration gain for a mass-independent response).
+
+    Returns
+    -------
+    (..., 3) array of forces.
+    """
+    c = np.asarray(centres, dtype=np.float64)
+    g = np.asarray(gain, dtype=np.float64)[..., None]
+    return g * (nearest_point_on_ray(c, directions) - c)
+
+
+@dataclass(frozen=True)
+class Anchor:
+    """What a hint of one part name pulls: ``bodies`` (force shared by mass) and the point ``c``.
+
+    ``joint`` names the joint position used as ``c`` (its two adjacent bodies share the force);
+    without one, ``c`` is the bodies' centre of mass.
+    """
+
+    name: str
+    bodies: tuple[int, ...]
+    joint: str | None = None
+
+
+def _anchors() -> dict[str, Anchor]:
+    b = BODY_INDEX
+    out = {
+        "head": Anchor("head", (b["head"],)),
+        "torso": Anchor("torso", (b["pelvis"], b["spine"])),
+    }
+    for side in ("l", "r"):
+        out[f"hand_{side}"] = Anchor(f"hand_{side}", (b[f"hand_{side}"],))
+        out[f"foot_{side}"] = Anchor(f"foot_{side}", (b[f"foot_{side}"],))
+    for joint, child in JOINT_BODY.items():
+        parent = BODY_SPECS[b[child]].parent
+        assert parent is not None
+        out[joint] = Anchor(joint, (b[parent], b[child]), joint=joint)
+    return out
+
+
+ANCHORS: dict[str, Anchor] = _anchors()
+"""Every hint name the ragdoll follows, with the bodies its ray pulls (a torso ray: pelvis, spine)."""
+
+SLOTS: tuple[str, ...] = tuple(ANCHORS)
+"""One ray per slot per frame: one head, one torso, two hands, two feet, one per joint."""
+
+
+def _swap_side(name: str) -> str:
+    if name.endswith("_l"):
+        return name[:-2] + "_r"
+    if name.endswith("_r"):
+        return name[:-2] + "_l"
+    return name
+
+
+def ray_scores(
+    anchor_points: np.ndarray,
+    slot_names: tuple[str, ...] | list[str],
+    directions: np.ndarray,
+    names: list[str],
+    reliability: np.ndarray,
+    sigma: float,
+    swap_sides: bool = True,
+) -> np.ndarray:
+    """Score (S×R) of ray r for slot s: ``reliability · exp(−d² / 2σ²)``, d the slot's distance.
+
+    A ray only scores for slots of its own name, and with ``swap_sides`` also for the other side's
+    (``foot_l`` may serve ``foot_r``: paper 001 reports left and right mixed up by the detector).
+    Other pairs score −inf.
+    """
+    index = {name: i for i, name in enumerate(slot_names)}
+    own = np.array([index.get(n, -1) for n in names], dtype=np.int64)
+    other = np.array(
+        [index.get(_swap_side(n), -1) if swap_sides else -1 for n in names], dtype=np.int64
+    )
+    slot = np.arange(len(index))[:, None]
+    allowed = (slot == own[None, :]) | (slot == other[None, :])
+    d = ray_distance(np.asarray(anchor_points)[:, None, :], np.asarray(directions)[None, :, :])
+    score = np.asarray(reliability, dtype=np.float64)[None, :] * np.exp(-0.5 * (d / sigma) ** 2)
+    return np.where(allowed, score, -np.inf)
+
+
+def choose_rays(scores: np.ndarray, min_score: float = 0.0) -> np.ndarray:
+    """The ray subset: for each slot the index of its ray, or −1 (greedy best-first, one use each).
+
+    Pairs are taken best score first; each slot and each ray is used at most once, so three foot
+    hints give the two feet the two best-fitting rays.
+
+    Examples
+    --------
+    >>> choose_rays(np.array([[0.9, 0.8], [0.7, 0.1]]))
+    array([0, 1])
+    """
+    s = np.array(scores, dtype=np.float64)
+    out = np.full(s.shape[0], -1, dtype=np.int64)
+    if s.size == 0:
+        return out
+    s[~(s >= min_score)] = -np.inf
+    for _ in range(min(s.shape)):
+        flat = int(np.argmax(s))
+        slot, ray = divmod(flat, s.shape[1])
+        if not np.isfinite(s[slot, ray]):
+            break
+        out[slot] = ray
+        s[slot, :] = -np.inf
+        s[:, ray] = -np.inf
+    return out
+
+
+def initial_depth(apparent_height_px: float, focal_px: float, stature_m: float) -> float:
+    """Depth of a person of ``stature_m`` who appears ``apparent_height_px`` tall (pinhole)."""
+    return focal_px * stature_m / max(apparent_height_px, 1.0)
+
+
+def initial_pelvis(
+    camera: Camera,
+    pixels: np.ndarray,
+    box: tuple[float, float, float, float] | None,
+    stature_m: float,
+    default_depth: float,
+) -> np.ndarray:
+    """Where to start a new ragdoll: its pelvis joint in the camera frame.
+
+    Depth along the ray is unobserved; it comes from the person's apparent height (the box's, or
+    the vertical spread of the hints, head centre to ankle being ≈ 0.9 of stature) and the focal
+    length. The pelvis sits 0.425 of the apparent height below the top (pelvis at 0.575 H [Winter]).
+    """
+    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if box is not None and box[3] > 1.0:
+        x, y, w, h = box
+        centre = np.array([x + 0.5 * w, y + 0.425 * h])
+        depth = initial_depth(h, camera.fy, stature_m)
+    elif len(px):
+        spread = float(px[:, 1].max() - px[:, 1].min()) / 0.9
+        centre = np.array([px[:, 0].mean(), px[:, 1].min() + 0.425 * spread])
+        depth = initial_depth(spread, camera.fy, stature_m) if spread > 10.0 else default_depth
+    else:
+        centre = np.array([camera.cx, camera.cy])
+        depth = default_depth
+    direction = camera.ray(centre[None, :])[0]
+    return direction * depth / direction[2]

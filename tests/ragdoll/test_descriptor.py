@@ -1,0 +1,62 @@
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from plugins.ragdoll.descriptor import (
+    canonical_pose,
+    mirror_canonical,
+    pose_descriptor,
+    temporal_descriptor,
+)
+from tests.ragdoll.helpers import synthetic_clip
+
+POSE = synthetic_clip("stride", frames=8)[2]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    shift=st.tuples(*[st.floats(-10, 10)] * 3),
+    scale=st.floats(0.2, 5.0),
+    heading=st.floats(-np.pi, np.pi),
+)
+def test_descriptor_ignores_position_size_and_heading(shift, scale, heading):
+    turn = Rotation.from_rotvec([0.0, heading, 0.0]).as_matrix()
+    moved = scale * POSE @ turn.T + np.array(shift)
+    np.testing.assert_allclose(pose_descriptor(moved), pose_descriptor(POSE), atol=1e-9)
+
+
+def test_descriptor_in_the_camera_frame_equals_the_world_frame_one():
+    # An upright OpenCV camera looking along world −z: world y-up is camera y-down.
+    camera = POSE * np.array([1.0, -1.0, -1.0]) + np.array([0.3, 0.2, 6.0])
+    np.testing.assert_allclose(pose_descriptor(camera, up=np.array([0.0, -1.0, 0.0])), pose_descriptor(POSE), atol=1e-12)
+
+
+def test_descriptor_sees_lean_and_limb_angles():
+    lean = Rotation.from_rotvec([0.4, 0.0, 0.0]).as_matrix()
+    assert np.linalg.norm(pose_descriptor(POSE @ lean.T) - pose_descriptor(POSE)) > 0.5
+    other = synthetic_clip("stride", frames=8)[0]
+    assert np.linalg.norm(pose_descriptor(other) - pose_descriptor(POSE)) > 0.5
+
+
+def test_descriptor_is_bone_unit_vectors():
+    d = pose_descriptor(POSE).reshape(14, 3)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+
+
+def test_mirror_of_a_mirror_is_the_pose():
+    c = canonical_pose(POSE)
+    np.testing.assert_allclose(mirror_canonical(mirror_canonical(c)), c)
+    assert not np.allclose(mirror_canonical(c), c)
+
+
+def test_temporal_descriptor_stacks_and_differences_previous_frames():
+    d = np.arange(8.0).reshape(4, 2)
+    stacked = temporal_descriptor(d, 2, "stack")
+    np.testing.assert_array_equal(stacked[2], [4, 5, 2, 3])
+    np.testing.assert_array_equal(stacked[0], [0, 1, 0, 1])
+    velocity = temporal_descriptor(d, 3, "velocity", weight=0.5)
+    np.testing.assert_array_equal(velocity[3], [6, 7, 1, 1, 2, 2])
+    np.testing.assert_array_equal(temporal_descriptor(d, 1), d)
