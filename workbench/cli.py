@@ -250,6 +250,24 @@ def cmd_ab(args: argparse.Namespace, registry: Registry) -> int:
     )
 
 
+def cmd_batch(args: argparse.Namespace, registry: Registry) -> int:
+    import glob
+
+    from workbench.batch import run_batch
+    from workbench.errors import InputError
+
+    inputs = sorted({p for pattern in args.inputs for p in glob.glob(pattern, recursive=True)})
+    if not inputs:
+        raise InputError(f"--inputs {' '.join(args.inputs)} matches no file or folder")
+    summary = run_batch(
+        Path(args.spec), inputs, Path(args.out),
+        executor="dask" if args.scheduler else args.executor, scheduler=args.scheduler,
+        workers=args.workers, overrides=args.set, max_frames=args.frames, retries=args.retries,
+    )
+    print(summary.table())
+    return 130 if summary.interrupted else summary.exit_code
+
+
 def build_parser(registry: Registry) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="workbench", description="Motion Workbench: typed pipelines for motion from video.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -300,6 +318,18 @@ def build_parser(registry: Registry) -> argparse.ArgumentParser:
     ab.add_argument("--frames", type=int, metavar="N")
     ab.add_argument("--json", action="store_true")
     ab.set_defaults(handler=cmd_ab)
+
+    batch = sub.add_parser("batch", help="run a spec over many clips; Dask for more than one machine")
+    batch.add_argument("spec")
+    batch.add_argument("--inputs", action="append", required=True, metavar="GLOB", help="quote it: 'clips/*'")
+    batch.add_argument("--executor", choices=["local", "process", "dask"], default="local")
+    batch.add_argument("--scheduler", metavar="ADDR", help="tcp://host:port of a Dask scheduler (implies --executor dask)")
+    batch.add_argument("--workers", type=int)
+    batch.add_argument("--retries", type=int, default=2)
+    batch.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    batch.add_argument("--frames", type=int, metavar="N")
+    batch.add_argument("--out", required=True, metavar="DIR")
+    batch.set_defaults(handler=cmd_batch)
 
     for name, command in sorted(registry.commands.items()):
         plugin_parser = sub.add_parser(name, help=command.help)

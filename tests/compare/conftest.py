@@ -6,7 +6,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import pytest
-from recorded import write_recording
+from tests.compare.recorded import write_recording
 
 from workbench import Message
 

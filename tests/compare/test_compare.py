@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from recorded import pose, timings
+from tests.compare.recorded import pose, timings
 
 from plugins.messages import (
     Action,

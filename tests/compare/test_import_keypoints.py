@@ -7,7 +7,7 @@ from pathlib import Path
 
 import cv2
 import pytest
-from recorded import write_recording
+from tests.compare.recorded import write_recording
 
 from plugins.messages import Pose2D
 from plugins.metrics import Pose2DAccuracy

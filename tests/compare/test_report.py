@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from recorded import pose, timings, write_recording
+from tests.compare.recorded import pose, timings, write_recording
 
 from plugins.messages import Action, Frame, PersonAction
 from plugins.metrics import ActionAccuracy, Pose2DAccuracy, Speed
