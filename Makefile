@@ -10,8 +10,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
+DEMO := out/demo
+WB := $(VENV)/bin/workbench
+
+# The embedded default: a held-out mocap clip (dance_a) rendered frontally at 320x240, the
+# multi-frame upper-body pipeline run on it, and its accuracy against the rendered truth.
 demo: $(STAMP)
-	$(VENV)/bin/workbench demo
+	$(WB) dataset render --clip dance_a --view front --frames 60 --size 320x240 --out $(DEMO)/clip
+	$(WB) run pipelines/upper_body_multiframe.yaml --input $(DEMO)/clip --record $(DEMO)/upper_body.mcap
+	$(WB) compare $(DEMO)/upper_body.mcap --report $(DEMO)/report
+	@echo "recording: $(DEMO)/upper_body.mcap (open it in Foxglove); report: $(DEMO)/report/index.html"
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check workbench plugins tests benchmarks

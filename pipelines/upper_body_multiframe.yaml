@@ -1,0 +1,36 @@
+name: upper_body_multiframe
+description: >
+  Paper 000 (Gao & Shi): motion energy, a tracked face and a skin model fitted to it; detected
+  candidates for elbows and wrists; a 7-frame Markov network with temporal links solved by loopy
+  belief propagation under each view's learned priors; shoulders refined from motion; 3D by
+  Taylor's orthographic recovery.
+inputs:
+  video: a video file, or a rendered dataset folder (video.mp4 + truth.mcap)
+nodes:
+  - id: source
+    plugin: video.file
+    params: {path: "${input.video}"}
+  - id: motion
+    plugin: features.motion_energy
+    in: {image: source.image}
+  - id: face
+    plugin: features.face
+    in: {image: source.image}
+  - id: skin
+    plugin: features.skin
+    in: {image: source.image, faces: face.faces}
+  - id: candidates
+    plugin: candidates.detected
+    in: {faces: face.faces, energy: motion.energy, blobs: skin.blobs}
+  - id: pose
+    plugin: inference.multi_frame
+    in: {candidates: candidates.candidates, energy: motion.energy}
+  - id: arms
+    plugin: candidates.refine_shoulders
+    in: {pose2d: pose.pose2d, energy: motion.energy}
+  - id: lift
+    plugin: lift.taylor
+    in: {pose2d: arms.pose2d}
+  - id: overlay
+    plugin: features.overlay
+    in: {faces: face.faces, blobs: skin.blobs, candidates: candidates.candidates}
