@@ -1,8 +1,9 @@
 """Pipeline specs: YAML files validated by pydantic, with every error placed at ``file:line``.
 
 A spec names its inputs, its nodes (``id``, ``plugin``, ``in: {port: node.port}``, ``params``) and what
-to record. ``extends: base.yaml`` starts from another spec: a node entry whose id exists in the base
-overrides its plugin, merges its ``in`` and ``params``; new ids are appended; ``remove`` drops ids.
+to record. ``extends: base.yaml`` starts from another spec: a node entry whose id exists in the base merges
+its ``in`` and ``params`` into the base node's, or, when it names another plugin, replaces the node
+(that plugin has its own ports and params); new ids are appended; ``remove`` drops ids.
 String params may say ``${input.NAME}``; ``--set NODE.PARAM=VALUE`` overrides a param from the CLI.
 """
 
@@ -236,7 +237,9 @@ def _resolve(
         origins[(decl.id,)] = at("nodes", index)
         if decl.id in nodes:
             target = nodes[decl.id]
-            target.plugin = decl.plugin or target.plugin
+            if decl.plugin and decl.plugin != target.plugin:  # another plugin: its own ports and params
+                target.plugin, target.inputs, target.params = decl.plugin, {}, {}
+                origins = {k: v for k, v in origins.items() if k[:1] != (decl.id,) or len(k) == 1}
             target.inputs.update(decl.inputs)
             target.params.update(decl.params)
         else:

@@ -5,11 +5,10 @@ Plugins import these types (and nothing else of each other); a third-party plugi
 
 from __future__ import annotations
 
-from workbench import hookimpl
-
 from plugins.messages.action import Action, PersonAction
 from plugins.messages.camera import Camera
 from plugins.messages.candidates import Candidates, JointCandidates
+from plugins.messages.features import Face, Faces, SkinBlob, SkinBlobs
 from plugins.messages.hints import BodyPart, BodyPartHints, PersonHints
 from plugins.messages.image import Frame, Mask, ScoreMap
 from plugins.messages.pose import (
@@ -23,6 +22,7 @@ from plugins.messages.pose import (
     Pose3D,
     ViewLabel,
 )
+from workbench import hookimpl
 
 __all__ = [
     "ARM_JOINTS",
@@ -32,6 +32,8 @@ __all__ = [
     "BodyPartHints",
     "Camera",
     "Candidates",
+    "Face",
+    "Faces",
     "Frame",
     "Joint2D",
     "Joint3D",
@@ -44,6 +46,8 @@ __all__ = [
     "Pose2D",
     "Pose3D",
     "ScoreMap",
+    "SkinBlob",
+    "SkinBlobs",
     "ViewLabel",
 ]
 
@@ -51,6 +55,7 @@ __all__ = [
 @hookimpl
 def register_message_types(register):  # type: ignore[no-untyped-def]
     for message_type in (
-        Action, BodyPartHints, Camera, Candidates, Frame, Mask, Pose2D, Pose3D, ScoreMap, ViewLabel
+        Action, BodyPartHints, Camera, Candidates, Faces, Frame, Mask, Pose2D, Pose3D, ScoreMap,
+        SkinBlobs, ViewLabel,
     ):
         register(message_type)

@@ -143,3 +143,16 @@ class TestBadSpecs:
         text = text.replace("plugin: example.scale\n", "plugin: example.scale\n    params: {factor: '${input.nothing}'}\n")
         with pytest.raises(SpecError, match="refers to input 'nothing'"):
             load_graph(write(tmp_path, text), require_inputs=True)
+
+
+@pytest.mark.usefixtures("example_plugin")
+def test_a_variant_that_swaps_the_plugin_starts_from_its_own_params(tmp_path: Path) -> None:
+    write(tmp_path, GOOD, "base.yaml")
+    swap = write(
+        tmp_path,
+        "extends: base.yaml\nnodes:\n  - id: smooth\n    plugin: example.running_sum\n    in: {x: double.y}\n",
+        "swap.yaml",
+    )
+    graph, _ = load_graph(swap, require_inputs=False)
+    assert graph.nodes["smooth"].plugin == "example.running_sum"
+    assert graph.nodes["smooth"].inputs["x"].node == "double"

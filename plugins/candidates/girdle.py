@@ -1,0 +1,75 @@
+"""The shoulder girdle from the face and a pose assumption (Gao & Shi, paper 000, §4.1.2).
+
+"We first generate approximate positions of shoulder joints based on assumption of human pose": an
+upright upper body whose shoulders hang below the face, spread in proportion to its size. The
+proportions depend on what the box encloses: a Haar face box covers brows to mouth, a skin-head
+box the whole head. They were measured on MoveNet keypoints of the real clip ``pose_1`` (face boxes)
+and on the renderer's truth (head boxes), in units of the box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plugins.messages.features import Face
+
+GIRDLE_PROPORTIONS = {
+    # box kind: (shoulder drop below the box centre / box height,
+    #            half shoulder width / box width, upper-arm length / box height)
+    "face": (1.2, 1.15, 1.25),
+    "head": (0.8, 0.75, 1.2),
+}
+
+VIEW_SPREAD = {"front": 1.0, "left": float(np.cos(np.radians(45))), "right": float(np.cos(np.radians(45)))}
+"""Foreshortening of the shoulder width in the paper's three views (body turned ±45°)."""
+
+ARM_WIDTH_OF_UPPER_ARM = 0.45
+"""Upper-arm width as a share of its length (anthropometric, about 12 cm / 28 cm)."""
+
+
+@dataclass(frozen=True)
+class Girdle:
+    """Assumed shoulders (pixels; ``left`` is the person's own left) and the arm's scale."""
+
+    left: np.ndarray
+    right: np.ndarray
+    upper_arm: float
+    arm_width: float
+
+    def shoulder(self, side: str) -> np.ndarray:
+        return self.left if side == "l" else self.right
+
+
+def shoulder_girdle(
+    box: tuple[float, float, float, float], view: str = "front", kind: str = "face"
+) -> Girdle:
+    """Shoulders under a face or head box ``(x, y, w, h)`` for a view ``front``, ``left`` or ``right``.
+
+    In a frontal view the person's own left shoulder is on the image right. A turned view
+    foreshortens the girdle by cos 45°; the head stays over its centre.
+
+    Examples
+    --------
+    >>> g = shoulder_girdle((100, 50, 20, 20), "front", "face")
+    >>> g.left.tolist(), g.right.tolist()
+    ([133.0, 84.0], [87.0, 84.0])
+    """
+    drop, half_width, upper = GIRDLE_PROPORTIONS[kind]
+    x, y, w, h = box
+    cx, cy = x + w / 2, y + h / 2
+    spread = half_width * w * VIEW_SPREAD.get(view, 1.0)
+    shoulder_y = cy + drop * h
+    upper_arm = upper * h
+    return Girdle(
+        left=np.array([cx + spread, shoulder_y]),
+        right=np.array([cx - spread, shoulder_y]),
+        upper_arm=upper_arm,
+        arm_width=ARM_WIDTH_OF_UPPER_ARM * upper_arm,
+    )
+
+
+def face_girdle(face: Face, view: str | None = None) -> Girdle:
+    """The girdle under a tracked :class:`Face`; ``view`` overrides the face's own view."""
+    return shoulder_girdle((face.x, face.y, face.w, face.h), view or face.view, face.encloses)

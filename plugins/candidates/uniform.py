@@ -1,0 +1,87 @@
+"""Uniform candidates: every point of a grid over the region of interest (Gao & Shi, §4.1.2).
+
+"Theoretically, these states can be obtained by uniformly sampling the space of interest": the
+paper calls its detected candidates a speed-up that costs accuracy; this is the other side of that
+comparison, interchangeable with ``candidates.detected`` in a spec.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from plugins.candidates.detected import CANDIDATE_JOINTS, SIDES, chosen_view, joint_candidates
+from plugins.candidates.girdle import Girdle, face_girdle
+from plugins.messages import Candidates, Frame, ViewLabel
+from plugins.messages.features import Faces
+from workbench import Input, Kind, Node, Output
+
+
+def region_of_interest(girdle: Girdle, reach_of_upper_arm: float, size: tuple[int, int]) -> tuple[int, int, int, int]:
+    """The box ``(x0, y0, x1, y1)`` an arm can reach: both shoulders grown by the reach, clipped
+    to the image of ``size = (width, height)``."""
+    reach = reach_of_upper_arm * girdle.upper_arm
+    shoulders = np.stack([girdle.left, girdle.right])
+    x0, y0 = shoulders.min(axis=0) - reach
+    x1, y1 = shoulders.max(axis=0) + reach
+    width, height = size
+    return (
+        int(max(0, np.floor(x0))), int(max(0, np.floor(y0))),
+        int(min(width - 1, np.ceil(x1))), int(min(height - 1, np.ceil(y1))),
+    )
+
+
+def grid_points(box: tuple[int, int, int, int], step: int) -> np.ndarray:
+    """Every ``step``-th pixel of the box ``(x0, y0, x1, y1)`` (inclusive), centred in it, as K×2."""
+    x0, y0, x1, y1 = box
+    xs = np.arange(x0 + ((x1 - x0) % step) / 2, x1 + 1e-9, step)
+    ys = np.arange(y0 + ((y1 - y0) % step) / 2, y1 + 1e-9, step)
+    gx, gy = np.meshgrid(xs, ys)
+    return np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float32)
+
+
+class UniformParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    step: int = Field(8, ge=1, description="grid spacing, pixels")
+    roi: Literal["reach", "frame"] = Field("reach", description="arm's reach about the girdle, or the whole frame")
+    reach_of_upper_arm: float = Field(2.6, gt=0, description="reach of the arm in upper-arm lengths")
+    view: str = Field("auto", pattern="^(auto|front|left|right)$", description="girdle view; auto = the face's")
+
+
+class UniformCandidates(Node):
+    """Every grid point of the region of interest as a candidate of each elbow and wrist."""
+
+    name = "candidates.uniform"
+    kind = Kind.PER_FRAME
+    inputs = {
+        "image": Input(Frame, doc="only its size is used"),
+        "faces": Input(Faces),
+        "view": Input(ViewLabel, required=False, doc="overrides the view the face implies"),
+    }
+    outputs = {"candidates": Output(Candidates)}
+    Params: ClassVar[type[BaseModel]] = UniformParams
+    doc = "Uniformly sampled candidate states (paper 000, §4.1.2, the alternative it leaves open)."
+
+    def process(
+        self, frame: int, image: Frame, faces: Faces, view: ViewLabel | None = None
+    ) -> dict[str, Candidates]:
+        p = self.params
+        height, width = image.image.shape[:2]
+        joints = {}
+        box = (0, 0, width - 1, height - 1)
+        if faces.faces:
+            girdle = face_girdle(faces.faces[0], chosen_view(p.view, view))
+            for side in SIDES:
+                joints[f"shoulder_{side}"] = joint_candidates(girdle.shoulder(side)[None], np.ones(1))
+            if p.roi == "reach":
+                box = region_of_interest(girdle, p.reach_of_upper_arm, (width, height))
+        else:
+            for side in SIDES:
+                joints[f"shoulder_{side}"] = joint_candidates(np.zeros((0, 2)), np.zeros(0))
+        points = grid_points(box, p.step)
+        grid = joint_candidates(points, np.ones(len(points)))
+        for name in CANDIDATE_JOINTS:
+            joints.setdefault(name, grid)
+        return {"candidates": Candidates(strategy="uniform", joints=joints)}

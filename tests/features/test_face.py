@@ -1,0 +1,83 @@
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from plugins.features.face import FaceTracker, FaceTrackParams, match_template, skin_head_detections
+from plugins.features.skin import Skin
+from plugins.messages import Frame
+from plugins.messages.features import Faces
+from workbench import Context
+
+REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real" / "tfjs-models"
+
+
+def test_template_match_recovers_a_shifted_patch():
+    rng = np.random.default_rng(0)
+    grey = (rng.random((80, 80)) * 255).astype(np.uint8)
+    template = grey[30:46, 40:56].copy()
+    box, score = match_template(grey, template, centre=(44.0, 41.0), radius=8)
+    assert box[:2] == (40.0, 30.0) and score > 0.99
+
+
+def test_skin_head_is_the_round_blob_not_the_arm():
+    image = np.full((120, 160, 3), 140, np.uint8)
+    cv2.circle(image, (80, 30), 9, (128, 163, 222), -1)
+    cv2.line(image, (20, 90), (70, 100), (128, 163, 222), 6)
+    (head, *others) = skin_head_detections(image)
+    x, y, w, h = head.box
+    assert abs(x + w / 2 - 80) <= 1 and abs(y + h / 2 - 30) <= 1 and not others
+
+
+def read_video(path: Path) -> list[np.ndarray]:
+    capture = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            return frames
+        frames.append(image)
+
+
+@pytest.fixture(scope="module")
+def pose_1():
+    if not (REAL / "pose_1.mp4").is_file():
+        pytest.skip(f"real clip absent: {REAL / 'pose_1.mp4'} (../shared/data is not mounted)")
+    return read_video(REAL / "pose_1.mp4"), json.loads((REAL / "pose_1.json").read_text())
+
+
+def test_face_found_in_nearly_every_frame_of_pose_1(pose_1):
+    frames, keypoints = pose_1
+    tracker = FaceTracker(FaceTrackParams())
+    hits = 0
+    for image, points in zip(frames, keypoints, strict=True):
+        face = tracker.step(image)
+        nose = points["nose"]
+        hits += face is not None and face.x <= nose["x"] <= face.x + face.w and face.y <= nose["y"] <= face.y + face.h
+    assert hits >= 0.95 * len(frames)
+
+
+def test_skin_blobs_include_the_hands_of_pose_1(pose_1):
+    frames, keypoints = pose_1
+    tracker = FaceTracker(FaceTrackParams())
+    skin = Skin(Skin.Params(), Context(node_id="skin"))
+    near_hand = total = 0
+    for t, (image, points) in enumerate(zip(frames, keypoints, strict=True)):
+        face = tracker.step(image)
+        out = skin.process(t, image=Frame(image=image), faces=Faces(faces=[face] if face else []))
+        if t % 4:
+            continue
+        blob_points = np.array(
+            [(b.x, b.y) for b in out["blobs"].blobs] + [e for b in out["blobs"].blobs for e in b.ends]
+        ).reshape(-1, 2)
+        # Within half the forearm of the wrist: the hand lies beyond the wrist.
+        for side in ("left", "right"):
+            wrist = np.array([points[f"{side}_wrist"]["x"], points[f"{side}_wrist"]["y"]])
+            elbow = np.array([points[f"{side}_elbow"]["x"], points[f"{side}_elbow"]["y"]])
+            reach = 0.6 * np.linalg.norm(wrist - elbow)
+            total += 1
+            near_hand += len(blob_points) > 0 and np.linalg.norm(blob_points - wrist, axis=1).min() <= reach
+    # Measured 63 % (skin threshold 0.15): the dark hands of this clip are the weak spot.
+    assert near_hand >= 0.6 * total

@@ -1,0 +1,61 @@
+import cv2
+import numpy as np
+import pytest
+
+from plugins.features.skin import (
+    Skin,
+    crcb_likelihood,
+    face_skin_mask,
+    fit_crcb_gaussian,
+    fit_hs_histogram,
+    hs_likelihood,
+    skin_blobs,
+)
+from plugins.messages import Frame
+from plugins.messages.features import Face, Faces
+from workbench import Context
+
+SKIN_BGR = (128, 163, 222)  # the renderer's skin, RGB (0.87, 0.64, 0.50)
+
+
+def scene() -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """A grey-blue room with a skin-coloured face (box returned) and a skin disc (a hand)."""
+    image = np.full((120, 160, 3), (150, 140, 130), np.uint8)
+    image[:, 100:] = (60, 120, 40)  # a green wall: not skin
+    face_box = (20.0, 20.0, 30.0, 30.0)
+    cv2.ellipse(image, (35, 35), (13, 14), 0, 0, 360, SKIN_BGR, -1)
+    cv2.circle(image, (70, 90), 7, tuple(int(0.7 * c) for c in SKIN_BGR), -1)  # a shaded hand
+    return image, face_box
+
+
+@pytest.mark.parametrize("model", ["gaussian_crcb", "histogram_hs"])
+def test_model_fitted_to_the_face_finds_the_hand_disc_and_nothing_else(model):
+    image, box = scene()
+    mask = face_skin_mask(image.shape[:2], box)
+    if model == "gaussian_crcb":
+        likelihood = crcb_likelihood(image, fit_crcb_gaussian(image, mask))
+    else:
+        likelihood = hs_likelihood(image, fit_hs_histogram(image, mask))
+    assert likelihood[35, 35] > 0.9 and likelihood[90, 70] > 0.5
+    assert likelihood[5, 5] < 0.05 and likelihood[60, 130] < 0.05
+    blobs = skin_blobs(likelihood, 0.35, 4, exclude_box=box)
+    assert len(blobs) == 1
+    assert blobs[0].x == pytest.approx(70, abs=0.5) and blobs[0].y == pytest.approx(90, abs=0.5)
+    assert blobs[0].area == pytest.approx(np.pi * 7**2, rel=0.15)
+
+
+def test_elongated_blob_ends_lie_at_the_rod_ends():
+    likelihood = np.zeros((50, 80), np.float32)
+    cv2.line(likelihood, (10, 25), (60, 25), 1.0, 3)
+    (blob,) = skin_blobs(likelihood, 0.5, 4)
+    ends = sorted(blob.ends)
+    assert ends[0][0] == pytest.approx(10, abs=1.5) and ends[1][0] == pytest.approx(60, abs=1.5)
+    assert ends[0][1] == pytest.approx(25, abs=0.5)
+
+
+def test_node_adapts_to_the_face_and_excludes_it_from_blobs():
+    image, (x, y, w, h) = scene()
+    node = Skin(Skin.Params(), Context(node_id="skin"))
+    out = node.process(0, image=Frame(image=image), faces=Faces(faces=[Face(x=x, y=y, w=w, h=h)]))
+    assert out["skin"].score.shape == image.shape[:2]
+    assert [(round(b.x), round(b.y)) for b in out["blobs"].blobs] == [(70, 90)]
