@@ -90,3 +90,27 @@ def test_sigkill_leaves_a_readable_recording_up_to_the_last_flush(workbench_cli,
     # One flush interval (1 s by default) at 0.02 s a frame is at most 50 frames, plus the frame in flight.
     assert reached - len(frames_recovered) <= 51
     assert recording.recovered_messages >= len(frames_recovered)
+
+
+def test_ctrl_c_finishes_the_recording_cleanly(example_plugin, tmp_path: Path) -> None:
+    path = tmp_path / "long.yaml"
+    path.write_text(
+        "name: long\nnodes:\n  - id: count\n    plugin: example.counter\n    params: {frames: 100000}\n"
+        "  - id: slow\n    plugin: example.sleep\n    in: {x: count.count}\n    params: {seconds: 0.01}\n"
+    )
+    out = tmp_path / "interrupted.mcap"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "workbench.cli", "run", str(path), "--record", str(out), "--progress-every", "10"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=example_plugin,
+    )
+    assert process.stderr is not None
+    while not re.match(r"frame (\d+)", process.stderr.readline()):
+        pass
+    process.send_signal(signal.SIGINT)
+    stdout, _ = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert "long: interrupted" in stdout
+    recording = Recording(out)
+    assert recording.complete
+    frames = [m.frame for _, _, m in recording.messages(["/slow/y"])]
+    assert frames == list(range(len(frames))) and len(frames) >= 10
