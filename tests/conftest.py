@@ -8,24 +8,17 @@ from pathlib import Path
 
 import pytest
 
+from tests.entry_points import write_dist_info
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_SRC = ROOT / "tests" / "thirdparty_plugin" / "src"
 SHARED_DATA = ROOT.parent / "shared" / "data"
 
 
-def _write_dist_info(site: Path) -> None:
-    """What `pip install` of tests/thirdparty_plugin would leave: a dist-info with entry points."""
-    dist = site / "workbench_example-0.3.1.dist-info"
-    dist.mkdir(parents=True, exist_ok=True)
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: workbench-example\nVersion: 0.3.1\n")
-    (dist / "entry_points.txt").write_text("[workbench.plugins]\nexample = workbench_example\n")
-    (dist / "top_level.txt").write_text("workbench_example\n")
-
-
 @pytest.fixture(scope="session")
 def example_site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     site = tmp_path_factory.mktemp("site")
-    _write_dist_info(site)
+    write_dist_info(site, "workbench-example", "0.3.1", "example", "workbench_example")
     return site
 
 

@@ -324,18 +324,25 @@ class Executor:
         assert unit.instance is not None
         for port in unit.absent_ports:
             inputs[port] = None
+        outputs, seconds = self._timed(unit, frame, unit.instance.process, frame, **inputs)
+        self._check(unit, frame, outputs)
+        self._emit(unit, frame, outputs, seconds)
+
+    @staticmethod
+    def _timed(unit: _Unit, frame: int, call: Callable[..., Any], *args: Any, **kwargs: Any) -> tuple[Any, float]:
+        """``call(...)`` timed into the unit's stats; its exceptions become a NodeFailure at ``frame``."""
         start = time.perf_counter()
         try:
-            outputs = unit.instance.process(frame, **inputs)
+            result = call(*args, **kwargs)
         except WorkbenchError:
             raise
         except Exception as exc:
             raise NodeFailure(unit.id, unit.node.plugin, frame, exc) from exc
         seconds = time.perf_counter() - start
-        unit.stats.frames += 1
         unit.stats.seconds += seconds
-        self._check(unit, frame, outputs)
-        self._emit(unit, frame, outputs, seconds)
+        if result is not None:
+            unit.stats.frames += 1
+        return result, seconds
 
     def _check(self, unit: _Unit, frame: int, outputs: Any) -> None:
         if not isinstance(outputs, dict):
@@ -388,19 +395,9 @@ class Executor:
         iterator = unit.instance.frames()
         frame = 0
         while True:
-            start = time.perf_counter()
-            try:
-                item = next(iterator)
-            except StopIteration:
+            item, unit.last_seconds = self._timed(unit, frame, next, iterator, None)
+            if item is None:
                 return
-            except WorkbenchError:
-                raise
-            except Exception as exc:
-                raise NodeFailure(unit.id, unit.node.plugin, frame, exc) from exc
-            seconds = time.perf_counter() - start
-            unit.stats.frames += 1
-            unit.stats.seconds += seconds
-            unit.last_seconds = seconds
             frame += 1
             yield item
 

@@ -14,15 +14,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.entry_points import write_dist_info
+
 PLUGIN_SRC = Path(__file__).resolve().parent / "plugin"
-
-
-def _write_dist_info(site: Path) -> None:
-    dist = site / "workbench_batchtest-0.1.0.dist-info"
-    dist.mkdir(parents=True, exist_ok=True)
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: workbench-batchtest\nVersion: 0.1.0\n")
-    (dist / "entry_points.txt").write_text("[workbench.plugins]\nbatchtest = workbench_batchtest\n")
-    (dist / "top_level.txt").write_text("workbench_batchtest\n")
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +25,7 @@ def batch_plugin(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str,
     from workbench.plugins import default_registry
 
     site = tmp_path_factory.mktemp("batch-site")
-    _write_dist_info(site)
+    write_dist_info(site, "workbench-batchtest", "0.1.0", "batchtest", "workbench_batchtest")
     with pytest.MonkeyPatch.context() as patch:
         patch.syspath_prepend(str(PLUGIN_SRC))
         patch.syspath_prepend(str(site))
