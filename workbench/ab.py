@@ -71,6 +71,15 @@ def expand_specs(paths: Sequence[str | Path], registry: Registry) -> list[tuple[
     return expanded
 
 
+def check_specs(path: str | Path, registry: Registry) -> list[Graph]:
+    """Type-check every spec a file stands for (a spec, an A/B file's variants, a sweep's points)."""
+    graphs = []
+    for spec, _ in expand_specs([path], registry):
+        placeholders = {name: f"<{name}>" for name in spec.inputs}
+        graphs.append(build_graph(substitute_inputs(spec, placeholders), registry))
+    return graphs
+
+
 def plan_variants(
     paths: Sequence[str | Path],
     *,

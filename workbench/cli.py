@@ -109,11 +109,11 @@ def cmd_run(args: argparse.Namespace, registry: Registry) -> int:
 
 
 def cmd_validate(args: argparse.Namespace, registry: Registry) -> int:
-    from workbench.pipeline import load_graph
+    from workbench.ab import check_specs
 
     for path in args.spec:
-        graph, _ = load_graph(path, registry=registry, require_inputs=False)
-        print(f"{path}: ok ({len(graph.nodes)} nodes)")
+        for graph in check_specs(path, registry):
+            print(f"{path}: {graph.spec.name}: ok ({len(graph.nodes)} nodes)")
     return 0
 
 
