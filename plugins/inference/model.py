@@ -1,0 +1,294 @@
+"""The upper-body Markov network of Gao & Shi: single frames, windows of frames, and view selection.
+
+State nodes, per frame, are the four arm joints ``elbow_l, elbow_r, wrist_l, wrist_r`` (their
+candidates are the states); the shoulders are observed, from the shoulder-girdle estimate. Per side,
+
+- the upper arm (shoulder → elbow) gives the elbow its evidence ``P(x|s)`` (Eq. 5) and, the shoulder
+  being fixed, turns the prior ``P_se(s_shoulder, s_elbow)`` into an elbow term;
+- the lower arm (elbow → wrist) joins elbow and wrist by ``P(x|s) · P_ew(s_elbow, s_wrist)``;
+- Eq. (8) divides by ``P(s_i)^(deg(i)−1)``: the elbow, with two spatial neighbours, by ``P(s_elbow)``.
+
+A frame alone is a forest (two chains) and BP on it is exact. A window links the same joint in
+consecutive frames by ``exp(−|s^t − s^{t+1}|² / (2σ²))`` (Eq. 12), which makes a ladder per side and
+the graph loopy. Beliefs are computed for each view's priors; the view and configuration with the
+highest posterior win (§3.2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from plugins.inference.bp import (
+    BeliefPropagationResult,
+    PairwiseMarkovNetwork,
+    belief_propagation,
+    map_configuration,
+)
+from plugins.inference.limb_evidence import MotionPixelSums, limb_pixel_counts, log_limb_likelihood
+from plugins.inference.priors import ArmPriors, PersonFrame
+
+STATE_JOINTS: tuple[str, ...] = ("elbow_l", "elbow_r", "wrist_l", "wrist_r")
+"""The state nodes of one frame, in node order."""
+
+SIDES: tuple[str, ...] = ("l", "r")
+
+
+@dataclass(frozen=True)
+class EvidenceParams:
+    """How limb evidence is measured; lengths in shoulder widths (the person frame's unit).
+
+    Adult upper arms are about 0.72 and forearms 0.56 shoulder widths long, so 1.2 leaves room for
+    a girdle estimate that is too narrow while skipping most candidate pairs.
+
+    ``logistic_scale`` and ``logistic_offset`` are Eq. (5)'s ``C`` and offset, as motion-pixel
+    counts divided by the squared unit, so that the same values hold at any image scale.
+    """
+
+    limb_width: float = 0.25
+    max_upper_arm: float = 1.2
+    max_lower_arm: float = 1.2
+    logistic_scale: float = 0.05
+    logistic_offset: float = 0.1
+
+
+@dataclass
+class FrameObservation:
+    """One frame's input to the model: candidate positions (pixels, ``K × 2``) of the four state
+    joints, the shoulder-girdle candidates of each side, and the motion-energy image."""
+
+    frame: int
+    candidates: dict[str, np.ndarray]
+    shoulders: dict[str, np.ndarray]
+    energy: MotionPixelSums
+
+    @property
+    def person(self) -> PersonFrame:
+        return PersonFrame.from_shoulders(self.shoulders["l"][0], self.shoulders["r"][0])
+
+
+@dataclass
+class FrameEvidence:
+    """The view-independent evidence of one frame, computed once and shared by every view and
+    every window the frame is part of."""
+
+    observation: FrameObservation
+    params: EvidenceParams
+    log_upper: dict[str, np.ndarray]  # side → K_elbow, log P(x_upper | shoulder, elbow)
+    log_lower: dict[str, np.ndarray]  # side → K_elbow × K_wrist, log P(x_lower | elbow, wrist)
+
+    @property
+    def person(self) -> PersonFrame:
+        return self.observation.person
+
+
+def _log_likelihood(counts: np.ndarray, unit: float, params: EvidenceParams) -> np.ndarray:
+    return log_limb_likelihood(
+        counts / unit**2, scale=params.logistic_scale, offset=params.logistic_offset
+    )
+
+
+def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> FrameEvidence:
+    """Count motion pixels in every upper-arm and lower-arm rectangle of the frame's candidates and
+    map them through Eq. (5)."""
+    unit = observation.person.unit
+    width = params.limb_width * unit
+    log_upper, log_lower = {}, {}
+    for side in SIDES:
+        elbows, wrists = observation.candidates[f"elbow_{side}"], observation.candidates[f"wrist_{side}"]
+        upper = limb_pixel_counts(
+            observation.energy, observation.shoulders[side][:1], elbows, width,
+            params.max_upper_arm * unit,
+        )[0]
+        lower = limb_pixel_counts(
+            observation.energy, elbows, wrists, width, params.max_lower_arm * unit
+        )
+        log_upper[side] = _log_likelihood(upper, unit, params)
+        log_lower[side] = _log_likelihood(lower, unit, params)
+    return FrameEvidence(observation, params, log_upper, log_lower)
+
+
+def arm_network(
+    evidences: Sequence[FrameEvidence], priors: ArmPriors, temporal_sigma: float = 0.25
+) -> PairwiseMarkovNetwork:
+    """The Markov network of a window of frames (one frame: the single-frame model).
+
+    Node ``4·t + k`` is joint ``STATE_JOINTS[k]`` of the ``t``-th frame. ``temporal_sigma`` is Eq.
+    (12)'s ``σ`` in shoulder widths (of the two frames' mean unit).
+    """
+    unary: list[np.ndarray] = []
+    edges: list[tuple[int, int]] = []
+    pairwise: list[np.ndarray] = []
+    for t, evidence in enumerate(evidences):
+        obs, person = evidence.observation, evidence.person
+        base = 4 * t
+        normalised = {name: person.normalise(obs.candidates[name]) for name in STATE_JOINTS}
+        terms: dict[str, np.ndarray] = {}
+        for side in SIDES:
+            elbow, wrist = f"elbow_{side}", f"wrist_{side}"
+            shoulder = person.normalise(obs.shoulders[side][:1])
+            prior_upper = priors.log_pair((f"shoulder_{side}", elbow), shoulder, normalised[elbow])[0]
+            terms[elbow] = (
+                evidence.log_upper[side] + prior_upper - priors.log_marginal(elbow, normalised[elbow])
+            )
+            terms[wrist] = np.zeros(len(normalised[wrist]))
+            edges.append((base + STATE_JOINTS.index(elbow), base + STATE_JOINTS.index(wrist)))
+            pairwise.append(
+                evidence.log_lower[side]
+                + priors.log_pair((elbow, wrist), normalised[elbow], normalised[wrist])
+            )
+        unary.extend(terms[name] for name in STATE_JOINTS)
+        if t > 0:
+            previous = evidences[t - 1]
+            unit = (previous.person.unit + person.unit) / 2.0
+            sigma = temporal_sigma * unit
+            for k, name in enumerate(STATE_JOINTS):
+                before = previous.observation.candidates[name]
+                now = obs.candidates[name]
+                squared = np.sum((before[:, None, :] - now[None, :, :]) ** 2, axis=2)
+                edges.append((base - 4 + k, base + k))
+                pairwise.append(-squared / (2.0 * sigma**2))
+    return PairwiseMarkovNetwork(unary, edges, pairwise)
+
+
+Inference = Literal["marginal", "map"]
+LoopySchedule = Literal["sequential", "flooding"]
+
+
+@dataclass
+class ArmEstimate:
+    """The winning view's configuration for one frame of a window.
+
+    ``joints`` holds pixel positions of the four state joints and of the (refined) shoulders;
+    ``chosen`` the state index of each state joint; ``beliefs`` its normalised belief over its
+    candidates, and ``history`` those beliefs before the first BP iteration and after each one.
+    """
+
+    view: str
+    view_scores: dict[str, float]
+    joints: dict[str, np.ndarray]
+    chosen: dict[str, int]
+    beliefs: dict[str, np.ndarray]
+    history: dict[str, np.ndarray] = field(default_factory=dict)
+    iterations: int = 0
+    converged: bool = True
+
+
+def refine_shoulders(
+    evidence: FrameEvidence, elbows: Mapping[str, np.ndarray], priors: ArmPriors
+) -> dict[str, np.ndarray]:
+    """Pick each side's shoulder among its girdle candidates given the chosen elbow (§4.1.2: "after
+    inference ... optimize positions of shoulders, based on estimated position of elbows"): the
+    candidate whose upper arm to that elbow has the most likely evidence times prior."""
+    obs, person, params = evidence.observation, evidence.person, evidence.params
+    refined = {}
+    for side in SIDES:
+        shoulders = obs.shoulders[side]
+        elbow = np.asarray(elbows[side], dtype=np.float64).reshape(1, 2)
+        if len(shoulders) == 1:
+            refined[side] = shoulders[0]
+            continue
+        counts = limb_pixel_counts(
+            obs.energy, shoulders, elbow, params.limb_width * person.unit,
+            params.max_upper_arm * person.unit,
+        )[:, 0]
+        prior = priors.log_pair(
+            (f"shoulder_{side}", f"elbow_{side}"), person.normalise(shoulders), person.normalise(elbow)
+        )[:, 0]
+        refined[side] = shoulders[int(np.argmax(_log_likelihood(counts, person.unit, params) + prior))]
+    return refined
+
+
+def _run(
+    network: PairwiseMarkovNetwork,
+    inference: Inference,
+    record: Sequence[int],
+    loopy_schedule: LoopySchedule,
+    max_iterations: int,
+    tolerance: float,
+    damping: float,
+) -> tuple[BeliefPropagationResult, np.ndarray]:
+    schedule = "tree" if network.is_forest() else loopy_schedule
+    mode = "max" if inference == "map" else "sum"
+    result = belief_propagation(
+        network, mode=mode, schedule=schedule, max_iterations=max_iterations,
+        tolerance=tolerance, damping=damping, record=record,
+    )
+    if mode == "max":
+        states = map_configuration(network, result)
+    else:
+        states = np.array([int(np.argmax(b)) for b in result.log_beliefs])
+    return result, states
+
+
+def infer_arms(
+    evidences: Sequence[FrameEvidence],
+    priors_by_view: Mapping[str, ArmPriors],
+    *,
+    output_index: int = 0,
+    temporal_sigma: float = 0.25,
+    inference: Inference = "marginal",
+    schedule: LoopySchedule = "sequential",
+    max_iterations: int = 30,
+    tolerance: float = 1e-4,
+    damping: float = 0.0,
+) -> ArmEstimate:
+    """Infer the arm joints of a window of frames under each view's priors and keep the best view.
+
+    Parameters
+    ----------
+    evidences : sequence of FrameEvidence
+        The frames of the window, in time order (one frame: the single-frame model).
+    priors_by_view : mapping of str to ArmPriors
+        The learned ``P_ij`` of every view to consider.
+    output_index : int
+        Which frame of the window to report (its centre, or the latest for low latency).
+    temporal_sigma : float
+        Eq. (12)'s ``σ``, in shoulder widths.
+    inference : {"marginal", "map"}
+        ``marginal``: sum-product beliefs, each joint at its most believed state (the paper);
+        ``map``: max-product, the jointly most probable configuration.
+    schedule, max_iterations, tolerance, damping
+        Loopy BP controls (:func:`~plugins.inference.bp.belief_propagation`); a single frame is a
+        forest and gets one exact two-pass sweep.
+
+    Returns
+    -------
+    ArmEstimate
+        The view whose configuration has the highest unnormalised log posterior (Eq. 8 with the
+        window's temporal terms) — ``view_scores`` lists every view's — and that configuration.
+    """
+    if not priors_by_view:
+        raise ValueError("infer_arms needs the priors of at least one view")
+    record = [4 * output_index + k for k in range(4)]
+    best: tuple[float, str, BeliefPropagationResult, np.ndarray, ArmPriors] | None = None
+    scores: dict[str, float] = {}
+    for view, priors in priors_by_view.items():
+        network = arm_network(evidences, priors, temporal_sigma)
+        result, states = _run(
+            network, inference, record, schedule, max_iterations, tolerance, damping
+        )
+        scores[view] = network.log_score(states)
+        if best is None or scores[view] > best[0]:
+            best = (scores[view], view, result, states, priors)
+    assert best is not None
+    _, view, result, states, priors = best
+    evidence = evidences[output_index]
+    candidates = evidence.observation.candidates
+    chosen = {name: int(states[record[k]]) for k, name in enumerate(STATE_JOINTS)}
+    joints = {name: candidates[name][chosen[name]] for name in STATE_JOINTS}
+    shoulders = refine_shoulders(evidence, {s: joints[f"elbow_{s}"] for s in SIDES}, priors)
+    joints.update({f"shoulder_{side}": shoulders[side] for side in SIDES})
+    return ArmEstimate(
+        view=view,
+        view_scores=scores,
+        joints=joints,
+        chosen=chosen,
+        beliefs={name: result.beliefs[record[k]] for k, name in enumerate(STATE_JOINTS)},
+        history={name: result.history[record[k]] for k, name in enumerate(STATE_JOINTS)},
+        iterations=result.iterations,
+        converged=result.converged,
+    )

@@ -1,0 +1,235 @@
+"""Node types of the Markov-network inference: thin adapters from messages to :mod:`model`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from plugins.inference.limb_evidence import MotionPixelSums
+from plugins.inference.model import (
+    STATE_JOINTS,
+    ArmEstimate,
+    EvidenceParams,
+    FrameEvidence,
+    FrameObservation,
+    frame_evidence,
+    infer_arms,
+)
+from plugins.inference.priors import VIEWS, ArmPriors, default_prior_paths
+from plugins.messages import Candidates, Joint2D, Mask, Person2D, Pose2D, ViewLabel
+from plugins.messages.inference import BeliefHistory, Beliefs, JointBelief
+from workbench import Context, Input, InputError, Kind, Node, Output, Window
+
+GIRDLE_JOINTS = ("shoulder_l", "shoulder_r")
+
+
+class ArmInferenceParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    priors: dict[str, str] = Field(
+        default_factory=dict,
+        description="view → prior table file (.npz); views not named use the shipped tables",
+    )
+    views: list[Literal["front", "left", "right"]] = Field(default_factory=lambda: list(VIEWS))
+    limb_width: float = Field(0.25, gt=0, description="cardboard limb width, shoulder widths")
+    max_upper_arm: float = Field(1.2, gt=0, description="longest upper arm, shoulder widths")
+    max_lower_arm: float = Field(1.2, gt=0, description="longest lower arm, shoulder widths")
+    logistic_scale: float = Field(0.05, gt=0, description="Eq. 5's C, motion pixels / unit²")
+    logistic_offset: float = Field(0.1, description="Eq. 5's offset, motion pixels / unit²")
+    inference: Literal["marginal", "map"] = "marginal"
+
+    def evidence(self) -> EvidenceParams:
+        return EvidenceParams(
+            limb_width=self.limb_width, max_upper_arm=self.max_upper_arm,
+            max_lower_arm=self.max_lower_arm, logistic_scale=self.logistic_scale,
+            logistic_offset=self.logistic_offset,
+        )
+
+
+class MultiFrameParams(ArmInferenceParams):
+    window: int = Field(7, ge=1, description="frames in the window (paper: 7)")
+    align: Literal["centre", "trailing"] = Field(
+        "centre", description="report the window's centre frame, or its latest (low latency)"
+    )
+    temporal_sigma: float = Field(0.25, gt=0, description="Eq. 12's σ, shoulder widths")
+    schedule: Literal["sequential", "flooding"] = Field(
+        "sequential", description="loopy BP message order: in-place sweeps, or all at once"
+    )
+    max_iterations: int = Field(30, ge=1)
+    tolerance: float = Field(1e-4, gt=0, description="largest message change at convergence")
+    damping: float = Field(0.0, ge=0, lt=1)
+
+
+def load_view_priors(params: ArmInferenceParams) -> dict[str, ArmPriors]:
+    """The prior tables of the params' views, from the named files or the shipped defaults."""
+    unknown = set(params.priors) - set(VIEWS)
+    if unknown:
+        raise InputError(f"priors named for unknown views {sorted(unknown)}; views are {VIEWS}")
+    defaults = default_prior_paths()
+    loaded = {}
+    for view in params.views:
+        path = Path(params.priors.get(view, defaults[view]))
+        if not path.is_file():
+            raise InputError(
+                f"prior table {path} for view '{view}' not found "
+                "(train one with `workbench train priors`)"
+            )
+        try:
+            loaded[view] = ArmPriors.load(path)
+        except (ValueError, OSError, KeyError) as error:
+            raise InputError(f"cannot read prior table {path}: {error}") from error
+    return loaded
+
+
+def observation_from_messages(candidates: Candidates, energy: Mask) -> FrameObservation | None:
+    """The model's view of one frame, or ``None`` when a joint the model needs has no candidate."""
+    needed = (*STATE_JOINTS, *GIRDLE_JOINTS)
+    if any(name not in candidates.joints or len(candidates.joints[name].points) == 0 for name in needed):
+        return None
+    shoulders = {}
+    for name in GIRDLE_JOINTS:
+        joint = candidates.joints[name]
+        # The best-scored girdle candidate fixes the person frame; the others compete afterwards.
+        order = np.argsort(-np.asarray(joint.scores, dtype=np.float64), kind="stable")
+        shoulders[name[-1]] = np.asarray(joint.points, dtype=np.float64)[order]
+    if np.linalg.norm(shoulders["l"][0] - shoulders["r"][0]) < 1.0:
+        return None
+    return FrameObservation(
+        frame=candidates.frame,
+        candidates={
+            name: np.asarray(candidates.joints[name].points, dtype=np.float64) for name in STATE_JOINTS
+        },
+        shoulders=shoulders,
+        energy=MotionPixelSums.from_mask(energy.mask),
+    )
+
+
+def estimate_messages(
+    estimate: ArmEstimate | None, evidence: FrameEvidence | None
+) -> tuple[Pose2D, ViewLabel, Beliefs, BeliefHistory]:
+    """The output messages of one frame (empty ones when nothing was inferred)."""
+    if estimate is None or evidence is None:
+        return Pose2D(), ViewLabel(view="other"), Beliefs(), BeliefHistory()
+    joints = {}
+    for name, position in estimate.joints.items():
+        confidence = float(estimate.beliefs[name][estimate.chosen[name]]) if name in estimate.chosen else 1.0
+        joints[name] = Joint2D(x=float(position[0]), y=float(position[1]), confidence=confidence)
+    candidates = evidence.observation.candidates
+    beliefs = Beliefs(
+        view=estimate.view,
+        view_scores=estimate.view_scores,
+        joints={
+            name: JointBelief(
+                points=candidates[name], belief=estimate.beliefs[name], chosen=estimate.chosen[name]
+            )
+            for name in STATE_JOINTS
+        },
+        iterations=estimate.iterations,
+        converged=estimate.converged,
+    )
+    history = BeliefHistory(view=estimate.view, joints=estimate.history)
+    return (
+        Pose2D(people=[Person2D(id=0, joints=joints)]),
+        ViewLabel(view=estimate.view),
+        beliefs,
+        history,
+    )
+
+
+class SingleFrameInference(Node):
+    name = "inference.single_frame"
+    kind = Kind.PER_FRAME
+    inputs = {
+        "candidates": Input(Candidates, doc="joint candidates, with the shoulder-girdle estimate"),
+        "energy": Input(Mask, doc="the motion-energy image E_τ"),
+    }
+    outputs = {
+        "pose2d": Output(Pose2D, doc="arm joints and the shoulders used"),
+        "view": Output(ViewLabel, doc="the view whose priors explain the frame best"),
+        "beliefs": Output(Beliefs, doc="per arm joint, the belief over its candidates"),
+    }
+    Params = ArmInferenceParams
+    doc = (
+        "Gao & Shi's single-frame Markov network: limb evidence from motion energy, learned priors "
+        "per view, exact belief propagation on the arm chains, best view wins."
+    )
+
+    def __init__(self, params: ArmInferenceParams, context: Context) -> None:
+        super().__init__(params, context)
+        self.priors = load_view_priors(params)
+        self.evidence_params = params.evidence()
+
+    def process(self, frame: int, candidates: Candidates, energy: Mask) -> dict:
+        observation = observation_from_messages(candidates, energy)
+        evidence = estimate = None
+        if observation is not None:
+            evidence = frame_evidence(observation, self.evidence_params)
+            estimate = infer_arms([evidence], self.priors, inference=self.params.inference)
+        pose, view, beliefs, _ = estimate_messages(estimate, evidence)
+        return {"pose2d": pose, "view": view, "beliefs": beliefs}
+
+
+class MultiFrameInference(Node):
+    name = "inference.multi_frame"
+    kind = Kind.WINDOWED
+    inputs = SingleFrameInference.inputs
+    outputs = {
+        **SingleFrameInference.outputs,
+        "history": Output(BeliefHistory, doc="beliefs of the frame's nodes after each BP iteration"),
+    }
+    Params = MultiFrameParams
+    doc = (
+        "Gao & Shi's multi-frame Markov network: a window of frames whose joints are linked in time "
+        "(Eq. 12), loopy belief propagation, best view wins; reports the window's centre or latest."
+    )
+
+    def __init__(self, params: MultiFrameParams, context: Context) -> None:
+        super().__init__(params, context)
+        self.priors = load_view_priors(params)
+        self.evidence_params = params.evidence()
+        # Each frame's evidence serves every window it falls in; keyed by frame, so the cache is
+        # the same whatever order windows come in.
+        self._evidence: dict[int, FrameEvidence | None] = {}
+
+    def window(self) -> Window:
+        return Window(self.params.window, align=self.params.align)
+
+    def _frame_evidence(self, candidates: Candidates, energy: Mask) -> FrameEvidence | None:
+        if candidates.frame not in self._evidence:
+            observation = observation_from_messages(candidates, energy)
+            self._evidence[candidates.frame] = (
+                None if observation is None else frame_evidence(observation, self.evidence_params)
+            )
+        return self._evidence[candidates.frame]
+
+    def process(self, frame: int, candidates: list[Candidates], energy: list[Mask]) -> dict:
+        by_frame = {
+            c.frame: self._frame_evidence(c, e) for c, e in zip(candidates, energy, strict=True)
+        }
+        for old in [f for f in self._evidence if abs(f - frame) >= self.params.window]:
+            del self._evidence[old]
+        # The window's usable frames: the run of consecutive frames with evidence around `frame`.
+        run = []
+        if by_frame.get(frame) is not None:
+            start = frame
+            while by_frame.get(start - 1) is not None:
+                start -= 1
+            while by_frame.get(start) is not None:
+                run.append(start)
+                start += 1
+        estimate = None
+        if run:
+            estimate = infer_arms(
+                [by_frame[f] for f in run], self.priors,
+                output_index=run.index(frame),
+                temporal_sigma=self.params.temporal_sigma,
+                inference=self.params.inference,
+                schedule=self.params.schedule,
+                max_iterations=self.params.max_iterations,
+                tolerance=self.params.tolerance,
+                damping=self.params.damping,
+            )
+        pose, view, beliefs, history = estimate_messages(estimate, by_frame.get(frame))
+        return {"pose2d": pose, "view": view, "beliefs": beliefs, "history": history}

@@ -1,0 +1,182 @@
+"""Belief propagation against brute-force enumeration and pgmpy's exact inference."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from plugins.inference.bp import PairwiseMarkovNetwork, belief_propagation, map_configuration
+
+
+def random_network(rng, sizes, edges, strength=1.0):
+    unary = [rng.normal(0.0, strength, k) for k in sizes]
+    pairwise = [rng.normal(0.0, strength, (sizes[i], sizes[j])) for i, j in edges]
+    return PairwiseMarkovNetwork(unary, edges, pairwise)
+
+
+def brute_force(network):
+    """Exact marginals, max-marginals and the joint maximiser by enumerating every configuration."""
+    grids = np.meshgrid(*[np.arange(k) for k in network.sizes], indexing="ij")
+    log_joint = np.zeros(network.sizes)
+    for i, u in enumerate(network.log_unary):
+        log_joint = log_joint + u[grids[i]]
+    for (i, j), table in zip(network.edges, network.log_pairwise, strict=True):
+        log_joint = log_joint + table[grids[i], grids[j]]
+    joint = np.exp(log_joint - log_joint.max())
+    joint /= joint.sum()
+    marginals, max_marginals = [], []
+    for i in range(network.n_nodes):
+        axes = tuple(a for a in range(network.n_nodes) if a != i)
+        marginals.append(joint.sum(axis=axes))
+        mm = joint.max(axis=axes)
+        max_marginals.append(mm / mm.sum())
+    best = np.unravel_index(np.argmax(log_joint), network.sizes)
+    return marginals, max_marginals, np.array(best)
+
+
+TREES = [
+    ([3, 4, 2, 5], [(0, 1), (1, 2), (1, 3)]),
+    ([2, 3, 4, 3, 2], [(0, 1), (1, 2), (2, 3), (3, 4)]),
+    ([4, 2, 3, 3, 2, 3], [(2, 0), (0, 1), (0, 3), (3, 4), (5, 3)]),
+    ([3, 3, 4, 2], [(0, 1), (2, 3)]),  # a forest: two chains, like the single-frame arm model
+]
+
+
+@pytest.mark.parametrize(("sizes", "edges"), TREES)
+@pytest.mark.parametrize("schedule", ["tree", "flooding", "sequential"])
+def test_sum_product_on_trees_equals_enumeration(sizes, edges, schedule):
+    network = random_network(np.random.default_rng(len(sizes)), sizes, edges, strength=1.5)
+    exact, _, _ = brute_force(network)
+    result = belief_propagation(network, schedule=schedule, tolerance=1e-12, max_iterations=100)
+    assert result.converged
+    for got, want in zip(result.beliefs, exact, strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-9)
+    if schedule == "tree":
+        assert result.iterations == 1
+    if schedule == "sequential":
+        assert result.iterations == 2  # exact after one sweep; the second finds no change
+
+
+@pytest.mark.parametrize(("sizes", "edges"), TREES)
+def test_max_product_on_trees_finds_the_joint_maximiser(sizes, edges):
+    network = random_network(np.random.default_rng(7 + len(sizes)), sizes, edges, strength=1.5)
+    _, exact_max, best = brute_force(network)
+    result = belief_propagation(network, mode="max", schedule="tree")
+    for got, want in zip(result.beliefs, exact_max, strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-9)
+    np.testing.assert_array_equal(map_configuration(network, result), best)
+
+
+def test_map_configuration_breaks_ties_consistently():
+    # Two equally good joint configurations (0,0) and (1,1): argmax of each max-marginal alone could
+    # pick the inconsistent (0,1); back-tracking must not.
+    same = np.log(np.array([[1.0, 1e-3], [1e-3, 1.0]]))
+    network = PairwiseMarkovNetwork([np.zeros(2), np.zeros(2)], [(0, 1)], [same])
+    states = map_configuration(network, belief_propagation(network, mode="max", schedule="tree"))
+    assert states[0] == states[1]
+
+
+def test_tree_schedule_refuses_loops():
+    network = random_network(np.random.default_rng(0), [2, 2, 2], [(0, 1), (1, 2), (2, 0)])
+    with pytest.raises(ValueError, match="loops"):
+        belief_propagation(network, schedule="tree")
+
+
+def test_agrees_with_pgmpy_on_a_tree():
+    pytest.importorskip("pgmpy")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from pgmpy.factors.discrete import DiscreteFactor
+        from pgmpy.inference import BeliefPropagation
+        from pgmpy.models import DiscreteMarkovNetwork
+
+    sizes, edges = [5, 7, 4, 6, 3], [(0, 1), (1, 2), (1, 3), (3, 4)]
+    network = random_network(np.random.default_rng(3), sizes, edges, strength=2.0)
+    model = DiscreteMarkovNetwork([(f"n{i}", f"n{j}") for i, j in edges])
+    for i, u in enumerate(network.log_unary):
+        model.add_factors(DiscreteFactor([f"n{i}"], [sizes[i]], np.exp(u)))
+    for (i, j), table in zip(edges, network.log_pairwise, strict=True):
+        model.add_factors(DiscreteFactor([f"n{i}", f"n{j}"], [sizes[i], sizes[j]], np.exp(table)))
+    reference = BeliefPropagation(model).query(
+        [f"n{i}" for i in range(len(sizes))], joint=False, show_progress=False
+    )
+    result = belief_propagation(network, schedule="tree")
+    for i, got in enumerate(result.beliefs):
+        np.testing.assert_allclose(got, reference[f"n{i}"].values, atol=1e-6)
+
+
+LOOPY = [
+    ([3, 3, 3, 3], [(0, 1), (1, 2), (2, 3), (3, 0)]),  # a 4-cycle
+    ([2, 3, 2, 3, 2, 3], [(0, 1), (1, 2), (3, 4), (4, 5), (0, 3), (1, 4), (2, 5)]),  # a 2×3 ladder
+]
+
+
+@pytest.mark.parametrize("schedule", ["flooding", "sequential"])
+@pytest.mark.parametrize(("sizes", "edges"), LOOPY)
+def test_loopy_bp_converges_close_to_enumeration(sizes, edges, schedule):
+    # Loopy BP is not exact. With weak couplings (|log P_ij| ~ 0.3) on short loops its beliefs are
+    # within 0.02 of the true marginals (Yedidia et al.); we check that documented tolerance.
+    rng = np.random.default_rng(11)
+    unary = [rng.normal(0.0, 1.0, k) for k in sizes]
+    pairwise = [rng.normal(0.0, 0.3, (sizes[i], sizes[j])) for i, j in edges]
+    network = PairwiseMarkovNetwork(unary, edges, pairwise)
+    exact, _, _ = brute_force(network)
+    result = belief_propagation(network, schedule=schedule, tolerance=1e-8, max_iterations=200)
+    assert result.converged and result.iterations < 50
+    for got, want in zip(result.beliefs, exact, strict=True):
+        np.testing.assert_allclose(got, want, atol=0.02)
+
+
+def test_damping_reaches_the_same_fixed_point():
+    sizes, edges = LOOPY[1]
+    rng = np.random.default_rng(5)
+    network = PairwiseMarkovNetwork(
+        [rng.normal(0, 1, k) for k in sizes], edges,
+        [rng.normal(0, 0.5, (sizes[i], sizes[j])) for i, j in edges],
+    )
+    plain = belief_propagation(network, tolerance=1e-10, max_iterations=500)
+    damped = belief_propagation(network, tolerance=1e-10, max_iterations=500, damping=0.5)
+    assert plain.converged and damped.converged
+    for a, b in zip(plain.beliefs, damped.beliefs, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_history_records_beliefs_per_iteration():
+    sizes, edges = LOOPY[0]
+    network = random_network(np.random.default_rng(2), sizes, edges, strength=0.5)
+    result = belief_propagation(network, record=[0, 2], tolerance=1e-9)
+    assert set(result.history) == {0, 2}
+    assert result.history[0].shape == (result.iterations + 1, 3)
+    unary_only = np.exp(network.log_unary[0] - np.logaddexp.reduce(network.log_unary[0]))
+    np.testing.assert_allclose(result.history[0][0], unary_only)
+    np.testing.assert_allclose(result.history[2][-1], result.beliefs[2])
+    np.testing.assert_allclose(result.history[0].sum(axis=1), 1.0)
+
+
+def test_forbidden_states_keep_zero_belief():
+    unary = [np.array([0.0, -np.inf, 0.0]), np.zeros(2)]
+    network = PairwiseMarkovNetwork(unary, [(0, 1)], [np.zeros((3, 2))])
+    result = belief_propagation(network, schedule="tree")
+    assert result.beliefs[0][1] == 0.0
+    np.testing.assert_allclose(result.beliefs[0], [0.5, 0.0, 0.5])
+
+
+def test_rejects_mismatched_tables():
+    with pytest.raises(ValueError, match="expected"):
+        PairwiseMarkovNetwork([np.zeros(2), np.zeros(3)], [(0, 1)], [np.zeros((3, 2))])
+
+
+def test_sequential_and_flooding_reach_the_same_loopy_fixed_point():
+    sizes, edges = LOOPY[1]
+    rng = np.random.default_rng(9)
+    network = PairwiseMarkovNetwork(
+        [rng.normal(0, 1, k) for k in sizes], edges,
+        [rng.normal(0, 0.5, (sizes[i], sizes[j])) for i, j in edges],
+    )
+    flooding = belief_propagation(network, tolerance=1e-11, max_iterations=500)
+    sequential = belief_propagation(network, schedule="sequential", tolerance=1e-11)
+    assert sequential.iterations < flooding.iterations
+    for a, b in zip(flooding.beliefs, sequential.beliefs, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-7)

@@ -1,0 +1,87 @@
+"""Limb evidence: the fast row-interval counter against the per-pair brute-force baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from plugins.inference.limb_evidence import (
+    MotionPixelSums,
+    limb_pixel_counts,
+    limb_pixel_counts_brute_force,
+    log_limb_likelihood,
+)
+
+
+@pytest.mark.parametrize("width", [1.0, 4.5, 9.0, 20.0])
+def test_fast_equals_brute_force_on_random_rectangles(width):
+    rng = np.random.default_rng(int(width * 10))
+    mask = (rng.random((60, 80)) < 0.4).astype(np.uint8)
+    # Endpoints partly outside the image, at every angle and length.
+    starts = rng.uniform([-10, -10], [90, 70], (15, 2))
+    ends = rng.uniform([-10, -10], [90, 70], (20, 2))
+    fast = limb_pixel_counts(mask, starts, ends, width)
+    np.testing.assert_array_equal(fast, limb_pixel_counts_brute_force(mask, starts, ends, width))
+    assert fast.max() > 0
+
+
+@pytest.mark.parametrize("width", [4.0, 8.0, 5.0])
+def test_fast_equals_brute_force_on_an_integer_candidate_grid(width):
+    # Integer endpoints put many pixel centres exactly on rectangle borders (axis-aligned and
+    # diagonal limbs): both counters must count them alike.
+    rng = np.random.default_rng(int(width))
+    mask = (rng.random((48, 48)) < 0.5).astype(np.uint8)
+    xs, ys = np.meshgrid(np.arange(4, 45, 8), np.arange(4, 45, 8))
+    grid = np.stack([xs.ravel(), ys.ravel()], 1).astype(np.float64)
+    fast = limb_pixel_counts(mask, grid, grid, width, max_length=24.0)
+    np.testing.assert_array_equal(fast, limb_pixel_counts_brute_force(mask, grid, grid, width, 24.0))
+    # A vertical limb of width 4 from (20, 4) to (20, 12) on a full mask: columns 18..22 (borders
+    # included) × rows 4..12.
+    full = np.ones((30, 30), np.uint8)
+    assert limb_pixel_counts(full, [[20.0, 4.0]], [[20.0, 12.0]], 4.0)[0, 0] == 5 * 9
+
+
+def test_short_limbs_with_a_length_limit():
+    rng = np.random.default_rng(1)
+    mask = (rng.random((50, 50)) < 0.5).astype(np.uint8)
+    starts = rng.uniform(0, 50, (40, 2))
+    ends = starts[:20] + rng.normal(0, 8, (20, 2))
+    fast = limb_pixel_counts(MotionPixelSums.from_mask(mask), starts, ends, 5.0, max_length=10.0)
+    slow = limb_pixel_counts_brute_force(mask, starts, ends, 5.0, max_length=10.0)
+    np.testing.assert_array_equal(fast, slow)
+    lengths = np.linalg.norm(starts[:, None] - ends[None], axis=2)
+    assert np.all(fast[lengths > 10.0] == 0)
+
+
+def test_known_counts_of_axis_aligned_and_diagonal_limbs():
+    mask = np.ones((40, 40), np.uint8)
+    # Vertical limb x=20.5 from y=5.5 to 15.5, width 3: columns 19..22 lie within |x−20.5| ≤ 1.5 →
+    # 4 columns, rows 6..15 → 10 rows.
+    assert limb_pixel_counts(mask, [[20.5, 5.5]], [[20.5, 15.5]], 3.0)[0, 0] == 40
+    # The same limb horizontally.
+    assert limb_pixel_counts(mask, [[5.5, 20.5]], [[15.5, 20.5]], 3.0)[0, 0] == 40
+    # A diagonal limb from (5.25, 5) to (15.25, 15), width 0.4: only centres (x, x) lie within
+    # 0.2 of its axis (at distance 0.177); x runs 6..15 along it → 10 pixels.
+    assert limb_pixel_counts(mask, [[5.25, 5.0]], [[15.25, 15.0]], 0.4)[0, 0] == 10
+    # Zero-length limbs contain nothing; an empty mask gives nothing.
+    assert limb_pixel_counts(mask, [[3.0, 3.0]], [[3.0, 3.0]], 5.0)[0, 0] == 0
+    assert limb_pixel_counts(np.zeros_like(mask), [[5.0, 5.0]], [[30.0, 9.0]], 5.0)[0, 0] == 0
+
+
+def test_the_count_is_the_rectangle_area_on_a_full_mask():
+    rng = np.random.default_rng(4)
+    mask = np.ones((400, 400), np.uint8)
+    starts = rng.uniform(150, 250, (10, 2))
+    ends = starts + rng.normal(0, 60, (10, 2))
+    counts = np.diag(limb_pixel_counts(mask, starts, ends, 12.0))
+    area = 12.0 * np.linalg.norm(ends - starts, axis=1)
+    # A unit pixel lattice holds about one centre per unit of area, within the border's length.
+    assert np.all(np.abs(counts - area) <= 2 * (12.0 + np.linalg.norm(ends - starts, axis=1)) + 4)
+
+
+def test_logistic_of_eq_5():
+    log_p = log_limb_likelihood(np.array([0.0, 20.0, 1e6]), scale=5.0, offset=20.0)
+    np.testing.assert_allclose(np.exp(log_p), [1 / (1 + np.exp(4.0)), 0.5, 1.0])
+    np.testing.assert_allclose(np.exp(log_limb_likelihood(np.array([0.0]), scale=1.0)), [0.5])
+    with pytest.raises(ValueError):
+        log_limb_likelihood(np.array([1.0]), scale=0.0)

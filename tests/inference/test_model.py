@@ -1,0 +1,163 @@
+"""The arm Markov network: Eq. (8) assembled right, exact on a frame, temporal help, view choice."""
+
+from __future__ import annotations
+
+import itertools
+
+import cv2
+import numpy as np
+import pytest
+
+from plugins.inference.bp import belief_propagation
+from plugins.inference.limb_evidence import limb_pixel_counts_brute_force, log_limb_likelihood
+from plugins.inference.model import (
+    STATE_JOINTS,
+    EvidenceParams,
+    FrameObservation,
+    arm_network,
+    frame_evidence,
+    infer_arms,
+)
+from tests.inference.synthetic import (
+    PERSON,
+    SHOULDERS,
+    UPPER,
+    draw_energy,
+    grid_candidates,
+    observation,
+    random_pose,
+    truth_priors,
+)
+
+
+@pytest.fixture(scope="module")
+def priors():
+    rng = np.random.default_rng(0)
+    return truth_priors([random_pose(rng) for _ in range(3000)])
+
+
+def eq8_log_posterior(obs: FrameObservation, priors, params: EvidenceParams, states) -> float:
+    """Eq. (8) × Eq. (7) of one configuration, computed directly from its definition."""
+    unit = PERSON.unit
+    total = 0.0
+    for side in "lr":
+        s = obs.shoulders[side][0]
+        e = obs.candidates[f"elbow_{side}"][states[f"elbow_{side}"]]
+        w = obs.candidates[f"wrist_{side}"][states[f"wrist_{side}"]]
+        mask = draw_energy_mask(obs)
+        for a, b, longest in ((s, e, params.max_upper_arm), (e, w, params.max_lower_arm)):
+            count = limb_pixel_counts_brute_force(mask, a[None], b[None], params.limb_width * unit,
+                                                  longest * unit)[0, 0]
+            total += float(log_limb_likelihood(np.array([count / unit**2]), params.logistic_scale,
+                                               params.logistic_offset)[0])
+        g = priors.grid.index(PERSON.normalise(np.array([s, e, w])))
+        upper = priors.tables[(f"shoulder_{side}", f"elbow_{side}")]
+        lower = priors.tables[(f"elbow_{side}", f"wrist_{side}")]
+        marginal_e = (upper.sum(axis=0)[g[1]] + lower.sum(axis=1)[g[1]]) / 2.0
+        total += np.log(upper[g[0], g[1]]) + np.log(lower[g[1], g[2]]) - np.log(marginal_e)
+    return total
+
+
+def draw_energy_mask(obs: FrameObservation) -> np.ndarray:
+    rows = obs.energy.rows
+    return np.diff(rows, axis=1).astype(np.uint8)
+
+
+def test_single_frame_network_is_eq_8_and_bp_is_exact(priors):
+    rng = np.random.default_rng(1)
+    pose = random_pose(rng)
+    # Three candidates per joint: the truth and two others, so every configuration can be listed.
+    candidates = {
+        name: np.vstack([pose[name], pose[name] + rng.normal(0, 15, (2, 2))]) for name in STATE_JOINTS
+    }
+    obs = FrameObservation(0, candidates, {s: SHOULDERS[s][None] for s in "lr"},
+                           observation(pose).energy)
+    params = EvidenceParams()
+    evidence = frame_evidence(obs, params)
+    network = arm_network([evidence], priors)
+    assert network.is_forest()
+    scores = {}
+    for combo in itertools.product(range(3), repeat=4):
+        states = dict(zip(STATE_JOINTS, combo, strict=True))
+        scores[combo] = eq8_log_posterior(obs, priors, params, states)
+        assert network.log_score(combo) == pytest.approx(scores[combo], abs=1e-9)
+    best = max(scores, key=scores.get)
+    estimate = infer_arms([evidence], {"front": priors}, inference="map")
+    assert tuple(estimate.chosen[name] for name in STATE_JOINTS) == best
+    # Sum-product beliefs are the exact marginals of the Eq. (8) posterior.
+    values = np.array(list(scores.values()))
+    weights = np.exp(values - values.max())
+    weights /= weights.sum()
+    result = belief_propagation(network, schedule="tree")
+    for k in range(4):
+        marginal = np.zeros(3)
+        for combo, weight in zip(scores, weights, strict=True):
+            marginal[combo[k]] += weight
+        np.testing.assert_allclose(result.beliefs[k], marginal, atol=1e-9)
+
+
+def test_single_frame_finds_the_arms_on_a_uniform_grid(priors):
+    rng = np.random.default_rng(2)
+    correct = 0
+    trials = 6
+    for _ in range(trials):
+        pose = random_pose(rng)
+        estimate = infer_arms([frame_evidence(observation(pose), EvidenceParams())], {"front": priors})
+        errors = [np.linalg.norm(estimate.joints[j] - pose[j]) for j in STATE_JOINTS]
+        correct += max(errors) < 0.5 * UPPER
+        assert set(estimate.joints) == {*STATE_JOINTS, "shoulder_l", "shoulder_r"}
+    assert correct >= 0.75 * trials
+
+
+def test_multi_frame_recovers_a_frame_whose_evidence_misleads(priors):
+    rng = np.random.default_rng(3)
+    base = random_pose(rng)
+    base = {k: v.copy() for k, v in base.items()}
+    poses = []
+    for t in range(7):
+        pose = {k: v.copy() for k, v in base.items()}
+        pose["wrist_l"] = pose["wrist_l"] + np.array([t - 3.0, 0.0])
+        poses.append(pose)
+    centre = poses[3]
+    # The centre frame sees no motion on the left forearm but a strong decoy elsewhere.
+    mask = draw_energy(centre)
+    elbow = centre["elbow_l"]
+    decoy = elbow + (elbow - centre["wrist_l"]) * np.array([-1.0, 1.0])
+    cv2.line(mask, tuple(int(v) for v in elbow), tuple(int(v) for v in centre["wrist_l"]), 0, 9)
+    cv2.line(mask, tuple(int(v) for v in elbow), tuple(int(v) for v in decoy), 1, 13)
+    params = EvidenceParams()
+    evidences = [
+        frame_evidence(observation(p, frame=t, mask=mask if t == 3 else None), params)
+        for t, p in enumerate(poses)
+    ]
+    single = infer_arms([evidences[3]], {"front": priors})
+    multi = infer_arms(evidences, {"front": priors}, output_index=3, temporal_sigma=0.25)
+    assert np.linalg.norm(single.joints["wrist_l"] - centre["wrist_l"]) > 0.5 * UPPER
+    assert np.linalg.norm(multi.joints["wrist_l"] - centre["wrist_l"]) < 0.5 * UPPER
+    assert multi.converged and multi.iterations <= 10
+    flooding = infer_arms(evidences, {"front": priors}, output_index=3, schedule="flooding")
+    np.testing.assert_allclose(flooding.joints["wrist_l"], multi.joints["wrist_l"])
+    assert multi.history["wrist_l"].shape == (multi.iterations + 1, len(grid_candidates()))
+
+
+def test_view_with_the_better_prior_wins():
+    rng = np.random.default_rng(4)
+    arms_down = truth_priors([random_pose(rng, 0.35, 0.65) for _ in range(2000)], view="front")
+    arms_up = truth_priors([random_pose(rng, -0.45, -0.15) for _ in range(2000)], view="left")
+    pose = random_pose(rng, -0.35, -0.25)
+    evidence = frame_evidence(observation(pose), EvidenceParams())
+    estimate = infer_arms([evidence], {"front": arms_down, "left": arms_up})
+    assert estimate.view == "left"
+    assert estimate.view_scores["left"] > estimate.view_scores["front"]
+
+
+def test_shoulders_are_refined_among_girdle_candidates(priors):
+    rng = np.random.default_rng(5)
+    pose = random_pose(rng)
+    obs = observation(pose)
+    # A wrong girdle candidate first (it fixes the person frame), the true one second.
+    obs.shoulders = {s: np.vstack([SHOULDERS[s] + [0.0, 25.0], SHOULDERS[s]]) for s in "lr"}
+    estimate = infer_arms([frame_evidence(obs, EvidenceParams())], {"front": priors})
+    for side in "lr":
+        if np.linalg.norm(estimate.joints[f"elbow_{side}"] - pose[f"elbow_{side}"]) < 10:
+            np.testing.assert_allclose(estimate.joints[f"shoulder_{side}"], SHOULDERS[side])

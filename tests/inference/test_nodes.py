@@ -1,0 +1,103 @@
+"""The inference nodes as the executor calls them: messages in, one message per port out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from plugins.inference.nodes import MultiFrameInference, SingleFrameInference
+from plugins.inference.priors import default_prior_paths
+from plugins.messages import Candidates, JointCandidates, Mask, Pose2D, ViewLabel
+from plugins.messages.inference import BeliefHistory, Beliefs
+from tests.inference.synthetic import (
+    SHOULDERS,
+    UPPER,
+    draw_energy,
+    grid_candidates,
+    random_pose,
+    truth_priors,
+)
+from workbench import Context, InputError
+
+ARMS = ("elbow_l", "elbow_r", "wrist_l", "wrist_r")
+
+
+@pytest.fixture(scope="module")
+def prior_file(tmp_path_factory):
+    rng = np.random.default_rng(0)
+    path = tmp_path_factory.mktemp("priors") / "front.npz"
+    truth_priors([random_pose(rng) for _ in range(2000)]).save(path)
+    return str(path)
+
+
+def messages(pose, frame=0, girdle=True):
+    points = grid_candidates().astype(np.float32)
+    joints = {name: JointCandidates(points=points, scores=np.ones(len(points))) for name in ARMS}
+    if girdle:
+        for side in "lr":
+            joints[f"shoulder_{side}"] = JointCandidates(points=SHOULDERS[side][None], scores=[1.0])
+    return (Candidates(frame=frame, strategy="uniform", joints=joints),
+            Mask(frame=frame, mask=draw_energy(pose)))
+
+
+def test_single_frame_node_outputs_the_arms_view_and_beliefs(prior_file):
+    params = SingleFrameInference.Params(priors={"front": prior_file}, views=["front"])
+    node = SingleFrameInference(params, Context(node_id="infer"))
+    pose = random_pose(np.random.default_rng(7))
+    candidates, energy = messages(pose)
+    out = node.process(0, candidates=candidates, energy=energy)
+    assert set(out) == {"pose2d", "view", "beliefs"}
+    assert isinstance(out["pose2d"], Pose2D) and isinstance(out["view"], ViewLabel)
+    joints = out["pose2d"].people[0].joints
+    assert set(joints) == {*ARMS, "shoulder_l", "shoulder_r"}
+    assert out["view"].view == "front"
+    beliefs = out["beliefs"]
+    assert isinstance(beliefs, Beliefs) and set(beliefs.joints) == set(ARMS)
+    for name in ARMS:
+        belief = beliefs.joints[name]
+        assert belief.belief.sum() == pytest.approx(1.0, abs=1e-4)
+        chosen = belief.points[belief.chosen]
+        assert (joints[name].x, joints[name].y) == pytest.approx(tuple(chosen))
+    elbow = np.array([joints["elbow_l"].x, joints["elbow_l"].y])
+    assert np.linalg.norm(elbow - pose["elbow_l"]) < 0.5 * UPPER
+    assert Beliefs.decode(beliefs.encode()) == beliefs
+
+
+def test_missing_girdle_gives_empty_messages(prior_file):
+    params = SingleFrameInference.Params(priors={"front": prior_file}, views=["front"])
+    node = SingleFrameInference(params, Context(node_id="infer"))
+    candidates, energy = messages(random_pose(np.random.default_rng(1)), girdle=False)
+    out = node.process(0, candidates=candidates, energy=energy)
+    assert out["pose2d"].people == [] and out["beliefs"].joints == {}
+    assert out["view"].view == "other"
+
+
+def test_multi_frame_node_reports_the_window_centre_with_history(prior_file):
+    params = MultiFrameInference.Params(priors={"front": prior_file}, views=["front"], window=3)
+    node = MultiFrameInference(params, Context(node_id="multi"))
+    assert node.window().size == 3 and node.window().before == 1
+    pose = random_pose(np.random.default_rng(2))
+    pairs = [messages(pose, frame=f) for f in range(3)]
+    out = node.process(1, candidates=[c for c, _ in pairs], energy=[e for _, e in pairs])
+    assert set(out) == {"pose2d", "view", "beliefs", "history"}
+    history = out["history"]
+    assert isinstance(history, BeliefHistory) and set(history.joints) == set(ARMS)
+    iterations = out["beliefs"].iterations
+    assert 1 <= iterations <= 10 and out["beliefs"].converged
+    assert history.joints["wrist_l"].shape == (iterations + 1, len(grid_candidates()))
+    # At the end of a stream the window is clipped; the node still answers for its frame.
+    out = node.process(2, candidates=[c for c, _ in pairs[1:]], energy=[e for _, e in pairs[1:]])
+    assert out["pose2d"].people and out["pose2d"].people[0].joints["wrist_l"]
+
+
+def test_a_missing_prior_file_is_an_input_error(tmp_path):
+    params = SingleFrameInference.Params(priors={"front": str(tmp_path / "none.npz")}, views=["front"])
+    with pytest.raises(InputError, match="none.npz"):
+        SingleFrameInference(params, Context(node_id="infer"))
+
+
+def test_default_params_load_the_shipped_tables():
+    if not all(path.is_file() for path in default_prior_paths().values()):
+        pytest.skip("the shipped prior tables are not there")
+    node = SingleFrameInference(SingleFrameInference.Params(), Context(node_id="infer"))
+    assert set(node.priors) == {"front", "left", "right"}
