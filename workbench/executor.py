@@ -248,7 +248,7 @@ class Executor:
 
     def _mark_needed(self, recorded: set[int]) -> None:
         for unit in reversed(self.plan.units):
-            unit.needed = unit.index in recorded or any(
+            unit.needed = unit.kind is Kind.SINK or unit.index in recorded or any(
                 c.needed and c.served is None for c, _, _ in unit.consumers
             )
 

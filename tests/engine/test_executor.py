@@ -165,3 +165,15 @@ def test_max_frames(tmp_path: Path) -> None:
     (result,) = run(spec_file(tmp_path, frames=100), out, max_frames=10)
     assert result.frames == 10
     assert len(values(out, "/both/sum")) == 10
+
+
+def test_a_sink_runs_even_when_only_other_channels_are_recorded(tmp_path: Path) -> None:
+    sink_file = tmp_path / "sink.txt"
+    path = tmp_path / "sink.yaml"
+    path.write_text(
+        "nodes:\n  - id: count\n    plugin: example.counter\n    params: {frames: 4}\n"
+        f"  - id: keep\n    plugin: example.collect\n    in: {{x: count.count}}\n    params: {{path: '{sink_file}'}}\n"
+        "record:\n  channels: ['/count/*']\n"
+    )
+    run(path, tmp_path / "run.mcap")
+    assert sink_file.read_text().split("\n")[:4] == ["0 0", "1 1", "2 2", "3 3"]

@@ -164,6 +164,25 @@ class Sleep(Node):
         return {"y": x}
 
 
+class CollectParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    path: str
+
+
+class Collect(Node):
+    """A sink: appends every value it is given to a text file."""
+
+    name: ClassVar[str] = "example.collect"
+    kind: ClassVar[Kind] = Kind.SINK
+    inputs = {"x": Input(Number)}
+    Params = CollectParams
+
+    def process(self, frame: int, x: Number) -> dict[str, Message]:
+        with open(self.params.path, "a") as out:
+            out.write(f"{frame} {x.value:g}\n")
+        return {}
+
+
 class Label(Node):
     """A Text message per frame: a port type that a Number input must reject."""
 
@@ -177,7 +196,7 @@ class Label(Node):
 
 @hookimpl
 def register_node_types(register):  # type: ignore[no-untyped-def]
-    for node_type in (Counter, Scale, Add, WindowSum, RunningSum, FailAt, Sleep, Label):
+    for node_type in (Counter, Scale, Add, WindowSum, RunningSum, FailAt, Sleep, Collect, Label):
         register(node_type)
 
 
