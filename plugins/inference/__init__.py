@@ -19,14 +19,6 @@ def register_node_types(register):  # type: ignore[no-untyped-def]
 
 
 @hookimpl
-def register_message_types(register):  # type: ignore[no-untyped-def]
-    from plugins.messages.inference import BeliefHistory, Beliefs
-
-    register(Beliefs)
-    register(BeliefHistory)
-
-
-@hookimpl
 def register_commands(register):  # type: ignore[no-untyped-def]
     from plugins.inference.commands import TrainCommand
 

@@ -11,6 +11,7 @@ from plugins.messages.candidates import Candidates, JointCandidates
 from plugins.messages.features import Face, Faces, SkinBlob, SkinBlobs
 from plugins.messages.hints import BodyPart, BodyPartHints, PersonHints
 from plugins.messages.image import Frame, Mask, ScoreMap
+from plugins.messages.inference import BeliefHistory, Beliefs, JointBelief
 from plugins.messages.pose import (
     ARM_JOINTS,
     JOINTS,
@@ -28,6 +29,8 @@ __all__ = [
     "ARM_JOINTS",
     "JOINTS",
     "Action",
+    "BeliefHistory",
+    "Beliefs",
     "BodyPart",
     "BodyPartHints",
     "Camera",
@@ -37,6 +40,7 @@ __all__ = [
     "Frame",
     "Joint2D",
     "Joint3D",
+    "JointBelief",
     "JointCandidates",
     "Mask",
     "Person2D",
@@ -55,7 +59,7 @@ __all__ = [
 @hookimpl
 def register_message_types(register):  # type: ignore[no-untyped-def]
     for message_type in (
-        Action, BodyPartHints, Camera, Candidates, Faces, Frame, Mask, Pose2D, Pose3D, ScoreMap,
+        Action, BeliefHistory, Beliefs, BodyPartHints, Camera, Candidates, Faces, Frame, Mask, Pose2D, Pose3D, ScoreMap,
         SkinBlobs, ViewLabel,
     ):
         register(message_type)

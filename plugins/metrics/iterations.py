@@ -1,8 +1,8 @@
 """Belief-propagation effort, when a run records it: iterations per frame and how often BP converged.
 
-Paper 000 says loopy BP "converges in several iterations"; this metric checks. It reads channels of
-type ``motion.BPStats`` (fields ``iterations: int``, ``converged: bool``, ``residual: float``, one
-message per frame), the inference node's diagnostics output.
+Paper 000 says loopy BP "converges in several iterations"; this metric checks. It reads the
+inference nodes' ``motion.Beliefs`` channels (``iterations`` and ``converged``, one message per
+frame).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 from workbench.compare import Metric, Score, Series, Stream
 
-BP_STATS_TYPE = "motion.BPStats"
+BELIEFS_TYPE = "motion.Beliefs"
 
 
 class BeliefPropagationIterations(Metric):
@@ -22,7 +22,7 @@ class BeliefPropagationIterations(Metric):
 
     name: ClassVar[str] = "bp"
     title: ClassVar[str] = "Belief propagation"
-    run_type: ClassVar[str] = BP_STATS_TYPE
+    run_type: ClassVar[str] = BELIEFS_TYPE
 
     def evaluate(self, run: Mapping[str, Stream], truth: Stream | None, frames: np.ndarray) -> list[Score]:
         scores = []
