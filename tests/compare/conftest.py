@@ -6,8 +6,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import pytest
-from tests.compare.recorded import write_recording
 
+from tests.compare.recorded import write_recording
 from workbench import Message
 
 

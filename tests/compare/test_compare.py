@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-from tests.compare.recorded import pose, timings
 
 from plugins.messages import (
     Action,
@@ -18,6 +17,7 @@ from plugins.messages import (
     Pose3D,
 )
 from plugins.metrics import ActionAccuracy, CandidateRecall, Pose2DAccuracy, Pose3DError, Speed
+from tests.compare.recorded import pose, timings
 from workbench import InputError
 from workbench.compare import Metric, Score, compare, load_metrics, run_compare_cli
 

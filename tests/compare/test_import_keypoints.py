@@ -7,11 +7,11 @@ from pathlib import Path
 
 import cv2
 import pytest
-from tests.compare.recorded import write_recording
 
 from plugins.messages import Pose2D
 from plugins.metrics import Pose2DAccuracy
 from plugins.metrics.keypoints import COCO17, keypoints_to_poses
+from tests.compare.recorded import write_recording
 from workbench import InputError
 from workbench.cli import main
 from workbench.compare import compare

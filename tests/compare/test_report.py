@@ -11,10 +11,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from tests.compare.recorded import pose, timings, write_recording
 
 from plugins.messages import Action, Frame, PersonAction
 from plugins.metrics import ActionAccuracy, Pose2DAccuracy, Speed
+from tests.compare.recorded import pose, timings, write_recording
 from workbench.compare import compare
 from workbench.report import write_report
 
