@@ -50,6 +50,8 @@ class Ragdoll(Protocol):
 
     height: float
     masses: np.ndarray
+    turns: bool
+    """Whether :meth:`turn` can rotate the ragdoll about the vertical (a planar one cannot)."""
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Body centres of mass (17, 3) and joint positions (15, 3, JOINTS order)."""
@@ -59,6 +61,12 @@ class Ragdoll(Protocol):
 
     def simulate(self, forces: ForceField, steps: int) -> None:
         """Advance ``steps`` sub-steps, applying ``forces(state)`` at each."""
+
+    def translate(self, offset: np.ndarray) -> None:
+        """Move the whole ragdoll rigidly by ``offset`` (3,), keeping its pose and velocities."""
+
+    def turn(self, angle: float, up: np.ndarray, pivot: np.ndarray) -> None:
+        """Turn the whole ragdoll rigidly by ``angle`` (radians) about ``up`` through ``pivot``."""
 
     def close(self) -> None:
         """Release the simulation."""

@@ -63,6 +63,7 @@ class PybulletRagdoll:
         gravity: float = 0.0,
     ) -> None:
         self.height = float(height)
+        self.turns = True
         mass = total_mass if total_mass is not None else 70.0 * (self.height / 1.75) ** 3
         self.masses = body_masses(mass)
         self.client = p.connect(p.DIRECT)
@@ -226,6 +227,20 @@ class PybulletRagdoll:
                     physicsClientId=c,
                 )
             p.stepSimulation(physicsClientId=c)
+
+    def translate(self, offset: np.ndarray) -> None:
+        c = self.client
+        position, orientation = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        moved = (np.asarray(position) + np.asarray(offset, dtype=np.float64)).tolist()
+        p.resetBasePositionAndOrientation(self.body, moved, orientation, physicsClientId=c)
+
+    def turn(self, angle: float, up: np.ndarray, pivot: np.ndarray) -> None:
+        c = self.client
+        spin = Rotation.from_rotvec(float(angle) * np.asarray(up, dtype=np.float64) / np.linalg.norm(up))
+        position, orientation = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        moved = np.asarray(pivot) + spin.apply(np.asarray(position) - np.asarray(pivot))
+        turned = (spin * Rotation.from_quat(orientation)).as_quat()
+        p.resetBasePositionAndOrientation(self.body, moved.tolist(), turned.tolist(), physicsClientId=c)
 
     def close(self) -> None:
         if self.client >= 0:

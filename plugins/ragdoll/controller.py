@@ -12,21 +12,40 @@ import numpy as np
 from plugins.ragdoll.backend import Ragdoll
 from plugins.ragdoll.body import BODY_INDEX, CENTRE_WEIGHTS, JOINT_INDEX, body_centres, stature
 from plugins.ragdoll.database import Match, MotionDatabase
-from plugins.ragdoll.descriptor import heading_frame, pose_descriptor, temporal_descriptor
-from plugins.ragdoll.rays import ANCHORS, SLOTS, choose_rays, nearest_point_on_ray, ray_scores
+from plugins.ragdoll.descriptor import (
+    heading_frame,
+    hip_centre,
+    hip_pelvis,
+    pose_descriptor,
+    temporal_descriptor,
+)
+from plugins.ragdoll.rays import (
+    ANCHORS,
+    SLOTS,
+    bundle_fit,
+    choose_rays,
+    nearest_point_on_ray,
+    ray_scores,
+    travel_turn,
+)
 
 
 @dataclass(frozen=True)
 class ControlSettings:
     """Gains are accelerations per metre of error (1/s²), so the response is mass-independent."""
 
-    steps: int = 4
+    steps: int = 8
     ray_gain: float = 900.0
-    prediction_gain: float = 40.0
+    prediction_gain: float = 300.0
     ray_sigma: float = 0.35
     min_score: float = 0.01
-    swap_sides: bool = True
+    swap_sides: bool = False
     neighbours: int = 1
+    bundle_ridge: float = 0.02  # damping of the rigid fit to the rays (see rays.bundle_fit)
+    fps: float = 30.0  # video frames per second, to read the hips' travel in m/s
+    travel_speed: float = 0.5  # m/s above which the ragdoll turns to face its travel
+    travel_smoothing: float = 0.7  # share of the previous velocity kept each frame
+    max_turn_deg: float = 5.0  # most that turn per frame
 
 
 def _slot_matrices(masses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -47,12 +66,33 @@ def _slot_matrices(masses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 def align_prediction(canonical: np.ndarray, joints: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """A canonical database pose (15, 3) placed on a ragdoll's pose: its pelvis, heading and size.
+    """A canonical database pose (15, 3) placed on a ragdoll's pose: its hips, heading and size.
 
     The inverse of :func:`plugins.ragdoll.descriptor.canonical_pose` with the ragdoll's own frame.
     """
     frame = heading_frame(joints, up)
-    return joints[JOINT_INDEX["pelvis"]] + stature(joints) * canonical @ frame.T
+    return hip_centre(joints) + stature(joints) * canonical @ frame.T
+
+
+def internal_forces(forces: np.ndarray, masses: np.ndarray) -> np.ndarray:
+    """``forces`` (B, 3) on bodies of ``masses`` (B,) less their sum, as a uniform acceleration.
+
+    Paper 001's point forces (Fig. 4) pull each body toward its predicted centre, the prediction
+    placed on the ragdoll's hips. While the pose differs from the prediction the pulls do not cancel,
+    and since the targets move with the hips their sum keeps pushing the whole ragdoll — along the
+    rays too, where nothing holds it — so it drifts off in depth. The prediction should shape the
+    pose and leave placing it to the rays, so the net force is removed. The net torque stays: it is
+    what keeps a ragdoll without gravity upright.
+
+    Examples
+    --------
+    >>> internal_forces(np.array([[1.0, 0, 0], [3.0, 0, 0]]), np.ones(2))
+    array([[-1.,  0.,  0.],
+           [ 1.,  0.,  0.]])
+    """
+    f = np.asarray(forces, dtype=np.float64)
+    m = np.asarray(masses, dtype=np.float64)
+    return f - (m / m.sum())[:, None] * f.sum(axis=0)
 
 
 class PersonRagdoll:
@@ -77,24 +117,40 @@ class PersonRagdoll:
         self._history: deque[np.ndarray] = deque(maxlen=history)
         self._centre_w, self._joint_w, self._share = _slot_matrices(ragdoll.masses)
         self._slot_mass = self._share.astype(bool) @ ragdoll.masses
+        self._hips: np.ndarray | None = None
+        self._velocity = np.zeros(3)
 
     def step(self, directions: np.ndarray, names: list[str], reliability: np.ndarray) -> Match | None:
         """Run one frame with the rays (R, 3 unit, camera frame) of this person's hints."""
         s = self.settings
         centres, joints = self.ragdoll.state()
-        chosen_slots, chosen_dirs = self._choose(centres, joints, directions, names, reliability)
+        chosen_slots, chosen_dirs, chosen_reliability = self._choose(
+            centres, joints, directions, names, reliability
+        )
         self.active_rays = chosen_dirs
         slot_c = self._centre_w[chosen_slots]
         slot_j = self._joint_w[chosen_slots]
         share = self._share[chosen_slots]
-        gain = s.ray_gain * self._slot_mass[chosen_slots]
+        # A ray pulls as hard as it is reliable: a false or misplaced part, which the detector
+        # marks unreliable, may still join the subset when its slot has nothing better, but it
+        # must not drag the limb as far as a good detection would.
+        gain = s.ray_gain * self._slot_mass[chosen_slots] * chosen_reliability
+        if len(chosen_slots):
+            # The rays say where the person is: move the ragdoll there rigidly before the forces
+            # shape its pose. Left to the ray forces alone, the depth — which they barely see —
+            # lags a person walking toward the camera by metres, and a ragdoll too far away is
+            # stretched out of pose to reach rays it is too small for.
+            anchors = slot_c @ centres + slot_j @ joints
+            shift = bundle_fit(anchors, chosen_dirs, gain, s.bundle_ridge)
+            self.ragdoll.translate(shift)
+            self._face_travel(hip_centre(joints) + shift, joints)
         masses = self.ragdoll.masses
         pelvis = JOINT_INDEX["pelvis"]
-        # The prediction's body centres relative to the pelvis, placed once per frame: within a
-        # frame they follow the pelvis (the rays decide where the body is), not its small turns.
+        # The prediction's body centres relative to the hips, placed once per frame: within a
+        # frame they follow the hips (the rays decide where the body is), not their small turns.
         offsets = None
         if self.prediction is not None:
-            offsets = body_centres(align_prediction(self.prediction, joints, self.up) - joints[pelvis])
+            offsets = body_centres(align_prediction(self.prediction, joints, self.up) - hip_centre(joints))
         point_gain = s.prediction_gain * masses[:, None]
 
         def forces(centres: np.ndarray, joints: np.ndarray) -> np.ndarray:
@@ -102,24 +158,48 @@ class PersonRagdoll:
             pull = gain[:, None] * (nearest_point_on_ray(c, chosen_dirs) - c)
             total = share.T @ pull
             if offsets is not None:
-                total += point_gain * (joints[pelvis] + offsets - CENTRE_WEIGHTS @ joints)
+                # Both sides in the captures' convention (pelvis at the hips), so a ragdoll in the
+                # predicted pose feels no force.
+                hipped = hip_pelvis(joints)
+                pull = point_gain * (hipped[pelvis] + offsets - CENTRE_WEIGHTS @ hipped)
+                total += internal_forces(pull, masses)
             return total
 
         self.ragdoll.simulate(forces, s.steps)
         return self._predict()
 
+    def _face_travel(self, hips: np.ndarray, joints: np.ndarray) -> None:
+        """Turn the ragdoll toward where its hips travel, once they move faster than a stroll.
+
+        Ray forces on single bodies barely twist the ragdoll about the vertical, and a far person's
+        narrow ray bundle shows little of their heading, so a ragdoll started facing the camera
+        keeps facing it and reproduces a diagonal walk's leg swing as sideways kicks. Walkers and
+        runners face the way they go: the smoothed velocity of the hips (m/frame) gives that way.
+        """
+        s = self.settings
+        if self._hips is not None:
+            keep = s.travel_smoothing
+            self._velocity = keep * self._velocity + (1.0 - keep) * (hips - self._hips)
+        self._hips = hips
+        horizontal = self._velocity - np.dot(self._velocity, self.up) * self.up
+        if not self.ragdoll.turns or np.linalg.norm(horizontal) * s.fps < s.travel_speed:
+            return
+        forward = heading_frame(joints, self.up)[:, 2]
+        angle = travel_turn(forward, horizontal, self.up, np.radians(s.max_turn_deg))
+        self.ragdoll.turn(angle, self.up, hips)
+
     def _choose(
         self, centres: np.ndarray, joints: np.ndarray, directions: np.ndarray, names: list[str],
         reliability: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if len(names) == 0:
-            return np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0)
         points = self._centre_w @ centres + self._joint_w @ joints
         sigma = self.settings.ray_sigma * self.ragdoll.height
         scores = ray_scores(points, SLOTS, directions, names, reliability, sigma, self.settings.swap_sides)
         chosen = choose_rays(scores, self.settings.min_score)
         slots = np.flatnonzero(chosen >= 0)
-        return slots, np.asarray(directions)[chosen[slots]]
+        return slots, np.asarray(directions)[chosen[slots]], np.asarray(reliability)[chosen[slots]]
 
     def _predict(self) -> Match | None:
         if self.database is None:

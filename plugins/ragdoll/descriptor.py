@@ -7,6 +7,12 @@ motion-capture database is recalculated into the same representation. Here it is
 direction in the body's heading frame (up, and the person's left projected off the vertical). Bone
 lengths, the position and the heading (rotation about the vertical) drop out; the lean of the
 trunk — how a runner differs from a walker — stays.
+
+Skeletons disagree on where their ``pelvis`` joint sits: a capture's root is between the hips, the
+ragdoll's lumbosacral joint a few centimetres above them. The descriptor therefore uses only
+vectors every skeleton agrees on — the trunk from the hips' midpoint to the neck, the hip line,
+the limbs — so that a ragdoll in a capture's exact pose matches it at distance ~0 rather than with a
+fixed 30–50° error on two pelvis bones (which hid the legs' swing behind a constant offset).
 """
 
 from __future__ import annotations
@@ -16,10 +22,10 @@ import numpy as np
 from plugins.messages import JOINTS
 from plugins.ragdoll.body import JOINT_INDEX, stature
 
-DESCRIPTOR_VERSION = 1
+DESCRIPTOR_VERSION = 2
 """Bumped whenever the descriptor changes, so cached databases are rebuilt."""
 
-BONES: tuple[tuple[str, str], ...] = (
+SKELETON: tuple[tuple[str, str], ...] = (
     ("pelvis", "neck"), ("neck", "head"),
     ("neck", "shoulder_l"), ("neck", "shoulder_r"),
     ("shoulder_l", "elbow_l"), ("shoulder_r", "elbow_r"),
@@ -28,10 +34,24 @@ BONES: tuple[tuple[str, str], ...] = (
     ("hip_l", "knee_l"), ("hip_r", "knee_r"),
     ("knee_l", "ankle_l"), ("knee_r", "ankle_r"),
 )
-"""The 14 bones whose directions make the descriptor (3 numbers each: 42 in all)."""
+"""The 14 bones of the skeleton, as drawn."""
+
+BONES: tuple[tuple[str, str], ...] = (
+    ("pelvis", "neck"), ("neck", "head"),
+    ("neck", "shoulder_l"), ("neck", "shoulder_r"),
+    ("shoulder_l", "elbow_l"), ("shoulder_r", "elbow_r"),
+    ("elbow_l", "wrist_l"), ("elbow_r", "wrist_r"),
+    ("hip_r", "hip_l"),
+    ("hip_l", "knee_l"), ("hip_r", "knee_r"),
+    ("knee_l", "ankle_l"), ("knee_r", "ankle_r"),
+)
+"""The 13 vectors whose directions make the descriptor (3 numbers each: 39 in all); ``pelvis``
+here is the hips' midpoint (:func:`canonical_pose`)."""
 
 _PROXIMAL = np.array([JOINT_INDEX[a] for a, _ in BONES])
 _DISTAL = np.array([JOINT_INDEX[b] for _, b in BONES])
+_PELVIS = JOINT_INDEX["pelvis"]
+_HIPS = [JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]]
 _MIRROR = np.array([
     JOINT_INDEX[n[:-2] + ("_r" if n.endswith("_l") else "_l")] if n[-2:] in ("_l", "_r") else i
     for i, n in enumerate(JOINTS)
@@ -67,11 +87,24 @@ def heading_frame(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
     return np.stack([lateral, upward, forward], axis=-1)
 
 
+def hip_centre(joints: np.ndarray) -> np.ndarray:
+    """The midpoint (…, 3) of the hips: the one pelvis point every skeleton agrees on."""
+    return np.asarray(joints, dtype=np.float64)[..., _HIPS, :].mean(axis=-2)
+
+
+def hip_pelvis(joints: np.ndarray) -> np.ndarray:
+    """A copy of joints (…, 15, 3) with ``pelvis`` moved to the hips' midpoint (see module note)."""
+    j = np.array(joints, dtype=np.float64)
+    j[..., _PELVIS, :] = hip_centre(j)
+    return j
+
+
 def canonical_pose(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
-    """Joints (…, 15, 3) in the heading frame, pelvis at the origin, in units of :func:`stature`."""
-    j = np.asarray(joints, dtype=np.float64)
+    """Joints (…, 15, 3) in the heading frame, in units of :func:`stature`, with :func:`hip_pelvis`
+    at the origin."""
+    j = hip_pelvis(joints)
     frame = heading_frame(j, up)
-    centred = j - j[..., JOINT_INDEX["pelvis"], None, :]
+    centred = j - j[..., _PELVIS, None, :]
     local = np.einsum("...ji,...nj->...ni", frame, centred)
     return local / np.maximum(stature(j), 1e-9)[..., None, None]
 
@@ -84,7 +117,7 @@ def mirror_canonical(canonical: np.ndarray) -> np.ndarray:
 
 
 def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
-    """The pose descriptor (…, 42) of paper 001: bone directions relative to the heading frame.
+    """The pose descriptor (…, 39) of paper 001: bone directions relative to the heading frame.
 
     Invariant to translation, uniform scale, bone lengths and rotation about ``up``. The Euclidean
     distance between two descriptors is, per bone, the chord of the angle between the bones'
@@ -97,7 +130,7 @@ def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
 
     Returns
     -------
-    (..., 42) array: 14 unit vectors (:data:`BONES`), flattened.
+    (..., 39) array: 13 unit vectors (:data:`BONES`), flattened.
 
     Examples
     --------

@@ -33,12 +33,22 @@ class RagdollParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     height: float = Field(1.75, gt=0, description="stature of every ragdoll, metres")
     fps: float = Field(30.0, gt=0, description="video frame rate; the database is resampled to it")
-    steps: int = Field(4, ge=1, description="simulation sub-steps per frame")
+    steps: int = Field(8, ge=1, description="simulation sub-steps per frame (together they span the frame)")
     ray_gain: float = Field(900.0, ge=0, description="ray force per metre and kilogram (1/s²)")
-    prediction_gain: float = Field(40.0, ge=0, description="point force toward the prediction (1/s²)")
+    prediction_gain: float = Field(300.0, ge=0, description="point force toward the prediction (1/s²)")
     ray_sigma: float = Field(0.35, gt=0, description="ray-to-body distance scale, in statures")
     min_score: float = Field(0.01, ge=0, description="reliability × closeness below which a ray is ignored")
-    swap_sides: bool = Field(True, description="a left-labelled hint may serve the right body")
+    swap_sides: bool = Field(
+        False,
+        description="a left-labelled hint may serve the right body (lets the ragdoll settle mirrored, facing away)",
+    )
+    bundle_ridge: float = Field(
+        0.02, ge=0, description="damping of the per-frame rigid fit to the rays (0: the full least-squares step)"
+    )
+    travel_speed: float = Field(
+        0.5, ge=0, description="hip speed (m/s) above which the ragdoll turns to face where it goes"
+    )
+    max_turn_deg: float = Field(5.0, ge=0, description="most that turn per frame, degrees (0: never turn)")
     max_unseen: int = Field(5, ge=0, description="frames a person may be missing before the ragdoll goes")
     clips: list[str] | None = Field(None, description="database clips (default: the whole library)")
     actions: list[str] | None = Field(None, description="keep only clips with these actions, e.g. [stand, walk, run]")
@@ -76,7 +86,8 @@ class _RagdollNode(Node):
         self.settings = ControlSettings(
             steps=p.steps, ray_gain=p.ray_gain, prediction_gain=p.prediction_gain,
             ray_sigma=p.ray_sigma, min_score=p.min_score, swap_sides=p.swap_sides,
-            neighbours=p.neighbours,
+            neighbours=p.neighbours, bundle_ridge=p.bundle_ridge, fps=p.fps,
+            travel_speed=p.travel_speed, max_turn_deg=p.max_turn_deg,
         )
         config = DatabaseConfig(
             fps=p.fps, history=p.history, temporal=p.temporal, temporal_weight=p.temporal_weight,
@@ -84,6 +95,8 @@ class _RagdollNode(Node):
         )
         self.database = MotionDatabase.cached(library_clips(p.clips, p.actions), config, p.cache_dir)
         self.people: dict[int, PersonRagdoll] = {}
+        # A frame's sub-steps span the frame's duration, so the ragdoll moves in the person's time.
+        self.timestep = 1.0 / (p.fps * p.steps)
 
     def make_ragdoll(self, pelvis: np.ndarray, up: np.ndarray) -> Ragdoll:
         raise NotImplementedError
@@ -165,7 +178,7 @@ class PybulletRagdollNode(_RagdollNode):
         p: Any = self.params
         return PybulletRagdoll(
             p.height, facing_camera(pelvis, up), gravity=p.gravity, linear_damping=p.damping,
-            angular_damping=p.damping,
+            angular_damping=p.damping, timestep=self.timestep,
         )
 
 
@@ -189,4 +202,5 @@ class PymunkRagdollNode(_RagdollNode):
         p: Any = self.params
         return PymunkRagdoll(
             p.height, pelvis, plane=p.plane, facing=1 if p.facing == "right" else -1, damping=p.damping,
+            timestep=self.timestep,
         )

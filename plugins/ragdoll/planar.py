@@ -95,6 +95,8 @@ class PymunkRagdoll:
         iterations: int = 10,
     ) -> None:
         self.height = float(height)
+        # Its plane is fixed (``plane``, ``facing``): a turn about the vertical would leave it.
+        self.turns = False
         mass = total_mass if total_mass is not None else 70.0 * (self.height / 1.75) ** 3
         self.masses = body_masses(mass)
         self.timestep = timestep
@@ -176,6 +178,18 @@ class PymunkRagdoll:
             for body, (fx, fy) in zip(self.bodies, force[:, :2].tolist(), strict=True):
                 body.force = (fx, -fy)
             self.space.step(self.timestep)
+
+    def translate(self, offset: np.ndarray) -> None:
+        dx, dy, dz = (float(v) for v in offset)
+        for body in self.bodies:
+            x, y = body.position
+            body.position = (x + dx, y - dy)
+        # Depth is not simulated: the plane itself moves.
+        self._joint_depth = self._joint_depth + dz
+        self._centre_depth = self._centre_depth + dz
+
+    def turn(self, angle: float, up: np.ndarray, pivot: np.ndarray) -> None:
+        raise NotImplementedError("a planar ragdoll stays in its plane and cannot turn about the vertical")
 
     def close(self) -> None:
         self.space.remove(*self.space.constraints, *self.space.bodies)

@@ -112,13 +112,18 @@ def _anchors() -> dict[str, Anchor]:
         "head": Anchor("head", (b["head"],)),
         "torso": Anchor("torso", (b["pelvis"], b["spine"])),
     }
-    for side in ("l", "r"):
-        out[f"hand_{side}"] = Anchor(f"hand_{side}", (b[f"hand_{side}"],))
-        out[f"foot_{side}"] = Anchor(f"foot_{side}", (b[f"foot_{side}"],))
     for joint, child in JOINT_BODY.items():
         parent = BODY_SPECS[b[child]].parent
         assert parent is not None
         out[joint] = Anchor(joint, (b[parent], b[child]), joint=joint)
+    # A hand or foot hint marks where the limb ends — the simulated detector puts it on the wrist
+    # or ankle, a silhouette on the limb's tip — not the centre of the ragdoll's hand or foot box,
+    # which sits 8–10 cm beyond. Pulling that centre onto a wrist hint shortens the arm by as much
+    # and bends the elbow; the end joint is the point every skeleton has.
+    for side in ("l", "r"):
+        for part, joint in (("hand", "wrist"), ("foot", "ankle")):
+            end = out[f"{joint}_{side}"]
+            out[f"{part}_{side}"] = Anchor(f"{part}_{side}", end.bodies, joint=end.joint)
     return out
 
 
@@ -189,6 +194,54 @@ def choose_rays(scores: np.ndarray, min_score: float = 0.0) -> np.ndarray:
         s[slot, :] = -np.inf
         s[:, ray] = -np.inf
     return out
+
+
+def bundle_fit(
+    points: np.ndarray, directions: np.ndarray, weights: np.ndarray, ridge: float = 0.0
+) -> np.ndarray:
+    """The rigid shift ``t`` (3,) that brings ``points`` (S, 3) closest to their rays (S, 3 unit).
+
+    The equilibrium of paper 001's ray forces (Fig. 3) for the ragdoll taken as one rigid body:
+    ``argmin_t Σ_s w_s |P_s (c_s + t)|² + ridge · Σ_s w_s |t|²`` with ``P_s = I − d_s d_sᵀ`` the
+    projection off ray ``s``. Rays from one camera are nearly parallel, so the depth along them is
+    weakly determined (its stiffness is ``Σ w sin²`` of the bundle's spread): the ridge keeps a
+    frame's depth step small, and gives a single ray a purely sideways shift.
+
+    Examples
+    --------
+    >>> rays = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])
+    >>> bundle_fit(np.array([[0.0, 1.0, 4.0], [3.0, 1.0, 4.0]]), rays, np.ones(2)).round(6) + 0.0
+    array([ 0., -1.,  0.])
+    """
+    c = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    if len(c) == 0:
+        return np.zeros(3)
+    weighted = w[:, None, None] * (np.eye(3)[None] - d[:, :, None] * d[:, None, :])
+    lhs = weighted.sum(axis=0) + ridge * w.sum() * np.eye(3)
+    rhs = -np.einsum("sij,sj->i", weighted, c)
+    return np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+
+
+def travel_turn(forward: np.ndarray, velocity: np.ndarray, up: np.ndarray, max_turn: float) -> float:
+    """The turn (radians, about ``up``, at most ``max_turn`` either way) from ``forward`` toward the
+    horizontal part of ``velocity``: people walk and run the way they face.
+
+    Examples
+    --------
+    >>> round(travel_turn(np.array([0.0, 0, 1]), np.array([1.0, 0, 1]), np.array([0.0, 1, 0]), 1.0), 4)
+    0.7854
+    >>> travel_turn(np.array([0.0, 0, 1]), np.array([-1.0, 0, 0]), np.array([0.0, 1, 0]), 0.2)
+    -0.2
+    """
+    u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    f = np.asarray(forward, dtype=np.float64)
+    v = np.asarray(velocity, dtype=np.float64)
+    f = f - np.dot(f, u) * u
+    v = v - np.dot(v, u) * u
+    angle = float(np.arctan2(np.dot(u, np.cross(f, v)), np.dot(f, v)))
+    return float(np.clip(angle, -max_turn, max_turn))
 
 
 def initial_depth(apparent_height_px: float, focal_px: float, stature_m: float) -> float:

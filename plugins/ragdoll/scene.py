@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from plugins.ragdoll.body import JOINT_INDEX
-from plugins.ragdoll.descriptor import BONES
+from plugins.ragdoll.descriptor import SKELETON
 from workbench.foxglove import (
     Color,
     LinePrimitive,
@@ -22,7 +22,7 @@ from workbench.foxglove import (
     Vector3,
 )
 
-_BONE_INDICES = [JOINT_INDEX[name] for bone in BONES for name in bone]
+_BONE_INDICES = [JOINT_INDEX[name] for bone in SKELETON for name in bone]
 _PALETTE = ("#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7")
 
 

@@ -18,7 +18,8 @@ HINTS = list(JOINTS) + ["torso", "hand_l", "hand_r", "foot_l", "foot_r"]
 def _hint_points(centres: np.ndarray, joints: np.ndarray, masses: np.ndarray) -> np.ndarray:
     torso = [BODY_INDEX["pelvis"], BODY_INDEX["spine"]]
     torso_centre = masses[torso] @ centres[torso] / masses[torso].sum()
-    ends = centres[[BODY_INDEX[n] for n in ("hand_l", "hand_r", "foot_l", "foot_r")]]
+    # Hand and foot hints mark the limb's end: the wrist and the ankle.
+    ends = joints[[JOINTS.index(n) for n in ("wrist_l", "wrist_r", "ankle_l", "ankle_r")]]
     return np.vstack([joints, torso_centre, ends])
 
 
@@ -118,7 +119,9 @@ def _planar_pull(seed: int) -> tuple[float, float, float]:
     points = _hint_points(centres, target, truth.masses)
     rays = points / np.linalg.norm(points, axis=1, keepdims=True)
     follower = PymunkRagdoll(1.75, np.array([0.0, 0.0, 4.0]))
-    person = PersonRagdoll(follower, UP, ControlSettings(), None)
+    # The follower starts at the truth's depth; a stiffer ridge keeps the rigid fit from trading
+    # that depth for a better fit of a still wrongly bent pose.
+    person = PersonRagdoll(follower, UP, ControlSettings(bundle_ridge=0.1), None)
     before = np.linalg.norm((follower.state()[1] - target)[:, :2], axis=1).mean()
     for _ in range(30):
         person.step(rays, HINTS, np.ones(len(HINTS)))
@@ -147,7 +150,7 @@ def test_prediction_forces_hold_the_ragdoll_in_a_predicted_pose_without_rays(bul
     bullet.set_joint_angles(angles)
     _, raised = bullet.state()
     follower = PybulletRagdoll(1.75, facing_camera(np.array([0.2, 0.1, 4.0]), UP))
-    person = PersonRagdoll(follower, UP, ControlSettings(prediction_gain=200.0), None)
+    person = PersonRagdoll(follower, UP, ControlSettings(), None)
     person.prediction = canonical_pose(raised, UP)
     _, rest = follower.state()
     try:
@@ -166,3 +169,17 @@ def test_prediction_forces_hold_the_ragdoll_in_a_predicted_pose_without_rays(bul
     )
     assert error.mean() < 0.25 * start.mean()
     assert error.max() < 0.08
+
+
+def test_prediction_forces_carry_no_net_force():
+    from plugins.ragdoll.controller import internal_forces
+
+    rng = np.random.default_rng(2)
+    masses = rng.uniform(0.5, 20.0, 17)
+    pulls = rng.normal(size=(17, 3)) * masses[:, None]
+    inner = internal_forces(pulls, masses)
+    np.testing.assert_allclose(inner.sum(axis=0), 0.0, atol=1e-9)
+    # What is left is the pulls relative to the whole body's: each body's acceleration changes by
+    # one common vector.
+    shift = (pulls - inner) / masses[:, None]
+    np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), atol=1e-9)

@@ -5,7 +5,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from plugins.messages import JOINTS
 from plugins.ragdoll.descriptor import (
+    BONES,
     canonical_pose,
     mirror_canonical,
     pose_descriptor,
@@ -42,8 +44,17 @@ def test_descriptor_sees_lean_and_limb_angles():
 
 
 def test_descriptor_is_bone_unit_vectors():
-    d = pose_descriptor(POSE).reshape(14, 3)
+    d = pose_descriptor(POSE).reshape(len(BONES), 3)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+
+
+def test_descriptor_ignores_where_a_skeleton_puts_its_pelvis_joint():
+    # A capture's root sits between the hips, the ragdoll's lumbosacral joint above them: the
+    # same pose must give the same descriptor either way.
+    raised = POSE.copy()
+    raised[JOINTS.index("pelvis"), 1] += 0.08
+    np.testing.assert_allclose(pose_descriptor(raised), pose_descriptor(POSE), atol=1e-12)
+    np.testing.assert_allclose(canonical_pose(raised), canonical_pose(POSE), atol=1e-12)
 
 
 def test_mirror_of_a_mirror_is_the_pose():

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from plugins.ragdoll.rays import (
+    ANCHORS,
     assumed_camera,
+    bundle_fit,
     choose_rays,
     initial_depth,
     initial_pelvis,
@@ -12,6 +14,7 @@ from plugins.ragdoll.rays import (
     ray_distance,
     ray_force,
     ray_scores,
+    travel_turn,
 )
 
 
@@ -61,3 +64,33 @@ def test_initial_depth_from_apparent_height_and_focal_length():
     pelvis = initial_pelvis(camera, np.zeros((0, 2)), (300.0, 200.0, 80.0, 224.0), 1.75, 9.0)
     assert pelvis[2] == pytest.approx(640 * 1.75 / 224.0)
     assert pelvis[1] > 0.0  # below the image centre: y down
+
+
+def test_bundle_fit_moves_points_onto_their_rays():
+    rng = np.random.default_rng(1)
+    targets = rng.normal(size=(8, 3)) * 0.4 + np.array([0.3, -0.2, 4.0])
+    rays = targets / np.linalg.norm(targets, axis=1, keepdims=True)
+    shift = np.array([0.2, -0.1, 0.7])
+    t = bundle_fit(targets - shift, rays, np.ones(8))
+    np.testing.assert_allclose(t, shift, atol=1e-9)
+    # The ridge shortens the step most along the rays, where the bundle is least sure.
+    damped = bundle_fit(targets - shift, rays, np.ones(8), ridge=0.1)
+    assert abs(damped[2]) < abs(shift[2]) and np.all(np.abs(damped) <= np.abs(shift) + 1e-9)
+    assert (shift[2] - damped[2]) / shift[2] > (shift[0] - damped[0]) / shift[0]
+    np.testing.assert_array_equal(bundle_fit(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), 0.0)
+
+
+def test_travel_turn_turns_toward_horizontal_motion_within_its_limit():
+    up = np.array([0.0, -1.0, 0.0])  # camera frame: y down
+    forward = np.array([0.0, 0.0, -1.0])  # facing the camera
+    sideways = np.array([1.0, 0.3, 0.0])  # the vertical part of a velocity does not count
+    quarter = travel_turn(forward, sideways, up, np.pi)
+    assert abs(abs(quarter) - np.pi / 2) < 1e-9
+    assert travel_turn(forward, sideways, up, 0.1) == pytest.approx(0.1 * np.sign(quarter))
+    assert travel_turn(forward, -sideways, up, np.pi) == pytest.approx(-quarter)
+    assert travel_turn(forward, 2.0 * forward, up, 0.5) == 0.0
+
+
+def test_hand_and_foot_hints_pull_the_wrist_and_ankle():
+    assert ANCHORS["hand_l"].joint == "wrist_l" and ANCHORS["foot_r"].joint == "ankle_r"
+    assert ANCHORS["hand_l"].bodies == ANCHORS["wrist_l"].bodies
