@@ -1,12 +1,17 @@
 """Detected candidates (Gao & Shi, paper 000, §4.1.2, Fig. 6): the states of the arm-joint nodes.
 
-- Shoulders: the girdle assumed from the face (:mod:`plugins.candidates.girdle`).
+- Shoulders: the girdle assumed from the face (:mod:`plugins.candidates.girdle`), first, then its
+  leaned, bent and turned hypotheses, which the post-inference refinement chooses among.
 - Elbows: "we accumulate motion cues in rectangles with width approximate the width of upper arm,
   rotating around assumed shoulder joints. For each rectangle at a rotation angle, we ... find the
   major connected component of motion cues. The border of the connected component at far end from
-  the shoulder joint is detected as a candidate elbow joint position."
+  the shoulder joint is detected as a candidate elbow joint position." Rectangles rotate about
+  every shoulder hypothesis, and every component, not only the major one, gives its far border
+  (:func:`far_borders`).
 - Wrists: "detected based on the color model obtained from face detection": the skin blobs outside
-  the face within an arm's reach of the shoulder.
+  the face within an arm's reach of the shoulder; and, the same structure one joint further, the
+  far borders of motion in forearm rectangles rotating about every elbow candidate, for hands in
+  shade or too small to be skin blobs.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from plugins.candidates.girdle import Girdle, face_girdle
+from plugins.candidates.girdle import Girdle, face_girdle, girdle_hypotheses
 from plugins.messages import Candidates, JointCandidates, Mask, ViewLabel
 from plugins.messages.features import Faces, SkinBlob, SkinBlobs
 from workbench import Input, Kind, Node, Output
@@ -32,110 +37,138 @@ def joint_candidates(points: np.ndarray, scores: np.ndarray) -> JointCandidates:
     )
 
 
-def rotated_rectangle_samples(
-    centre: np.ndarray, angles: np.ndarray, length: int, width: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Pixel coordinates of rectangles rotated about ``centre``, laid side by side in one image.
+def rectangle_offsets(angles: np.ndarray, length: float, width: float, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample offsets of rectangles rotated about the origin, ``step`` px apart along and across.
 
-    Rectangle a starts at ``centre``, points along ``angles[a]`` (radians, image axes) for
-    ``length`` px and is ``width`` px wide. Row r of the result is distance r from the centre; the
-    rectangles occupy column blocks of ``width`` separated by one column that maps outside any
-    image, so a connected-component pass over the sampled strip never joins two rectangles.
-
-    Returns
-    -------
-    map_x, map_y : ndarray
-        float32, shape ``length × (len(angles) · (width + 1))``, ready for :func:`cv2.remap`.
+    Rectangle a points along ``angles[a]`` (radians, image axes) from the origin for ``length`` px
+    and is ``width`` px wide; its samples are ``r`` along the axis (``0, step, …`` < ``length``)
+    and ``u`` across it (centred). Returns ``(dx, dy, u)``: dx, dy of shape A × R × U, u of shape U.
     """
-    r = np.arange(length, dtype=np.float32)[:, None, None]
-    u = (np.arange(width + 1, dtype=np.float32) - (width - 1) / 2)[None, None, :]
-    c = np.cos(angles).astype(np.float32)[None, :, None]
-    s = np.sin(angles).astype(np.float32)[None, :, None]
-    map_x = centre[0] + r * c - u * s
-    map_y = centre[1] + r * s + u * c
-    map_x[..., width] = -1e6
-    map_y[..., width] = -1e6
-    shape = (length, len(angles) * (width + 1))
-    return map_x.reshape(shape).astype(np.float32), map_y.reshape(shape).astype(np.float32)
+    r = np.arange(0.0, max(length, 1.0), step, dtype=np.float32)[None, :, None]
+    across = max(1, int(round(width / step)))
+    u = ((np.arange(across, dtype=np.float32) - (across - 1) / 2) * step)[None, None, :]
+    c = np.cos(angles).astype(np.float32)[:, None, None]
+    s = np.sin(angles).astype(np.float32)[:, None, None]
+    return (r * c - u * s), (r * s + u * c), u[0, 0]
 
 
-def elbow_candidates(
+def far_borders(
     energy: np.ndarray,
-    shoulder: np.ndarray,
+    pivots: np.ndarray,
     length: float,
     width: float,
     n_angles: int = 36,
     min_fill: float = 0.04,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Elbow candidates from motion energy about one shoulder (Gao & Shi, §4.1.2, Fig. 6(a)).
+    samples_across: int = 5,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Far borders of motion in rectangles rotated about pivots (Gao & Shi, §4.1.2, Fig. 6(a)).
 
-    For each of ``n_angles`` rectangles of ``length × width`` px rotated about ``shoulder``, the
-    major (largest) 8-connected component of motion pixels inside it is found; its far border from
-    the shoulder — the farthest row it reaches, at the component's mean lateral offset — is an
-    elbow candidate, scored by the share of the rectangle the component fills. All rectangles are
-    sampled with one :func:`cv2.remap` and labelled in one connected-component pass.
+    For each pivot and each of ``n_angles`` rectangles of ``length × width`` px rotated about it,
+    the motion pixels inside are clustered into runs of consecutive occupied rows (a row across a
+    rectangle as narrow as the arm holds one limb, so a run is the connected component along the
+    axis); the border of each run at the far end from the pivot — its last row, at its mean
+    lateral offset — is a candidate, scored by the share of the rectangle the run fills. The paper
+    keeps only the major component; every run filling at least ``min_fill`` is kept here, because
+    when the whole body moves the major one is often the torso beside the shoulder and the arm is
+    a smaller run beyond it.
+
+    Every rectangle of every pivot is sampled ``samples_across`` times across its width, rows as
+    far apart, with one :func:`cv2.remap`: the cost does not grow with the image's resolution.
 
     Parameters
     ----------
     energy : ndarray
         H×W motion-energy image E_τ (non-zero = motion).
-    shoulder : ndarray
-        (x, y) of the assumed shoulder.
+    pivots : ndarray
+        P×2 (x, y) centres of rotation: assumed shoulders for elbows, elbow candidates for wrists.
     length, width : float
-        Rectangle size: a little longer than the upper arm, about as wide.
+        Rectangle size: a little longer than the limb, about as wide.
     n_angles : int
         Rotation angles, evenly spaced over the full circle.
     min_fill : float
-        Least share of the rectangle the major component must fill to give a candidate.
+        Least share of the rectangle a run must fill to give a candidate.
+    samples_across : int
+        Samples across the rectangle's width.
 
     Returns
     -------
     points : ndarray
-        K×2 float32 (x, y), K ≤ n_angles.
+        K×2 float32 (x, y).
     scores : ndarray
         K float32 in (0, 1].
+    pivot : ndarray
+        K int, the index of each candidate's pivot.
     """
-    rows, cols = max(2, int(round(length))), max(1, int(round(width)))
+    pivots = np.asarray(pivots, np.float32).reshape(-1, 2)
+    empty = np.zeros((0, 2), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64)
+    if len(pivots) == 0:
+        return empty
     angles = np.linspace(0.0, 2 * np.pi, n_angles, endpoint=False)
-    map_x, map_y = rotated_rectangle_samples(np.asarray(shoulder, np.float32), angles, rows, cols)
-    strip = cv2.remap(
+    step = max(1.0, width / samples_across)
+    dx, dy, u = rectangle_offsets(angles, length, width, step)
+    n_rows, n_across = dx.shape[1], dx.shape[2]
+    map_x = (pivots[:, 0, None, None, None] + dx[None]).reshape(len(pivots) * n_angles, -1)
+    map_y = (pivots[:, 1, None, None, None] + dy[None]).reshape(len(pivots) * n_angles, -1)
+    sampled = cv2.remap(
         (np.asarray(energy) > 0).astype(np.uint8), map_x, map_y, cv2.INTER_NEAREST,
         borderMode=cv2.BORDER_CONSTANT, borderValue=0,
-    )
-    count, _, stats, centroids = cv2.connectedComponentsWithStats(strip, connectivity=8)
-    if count <= 1:
-        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
-    stats, centroids = stats[1:], centroids[1:]
-    area = stats[:, cv2.CC_STAT_AREA]
-    rectangle = stats[:, cv2.CC_STAT_LEFT] // (cols + 1)
-    # The major component of each rectangle: sort by (rectangle, area) and keep each group's last.
-    order = np.lexsort((area, rectangle))
-    last = np.r_[rectangle[order][1:] != rectangle[order][:-1], True]
-    major = order[last]
-    major = major[area[major] >= min_fill * rows * cols]
-    far = (stats[major, cv2.CC_STAT_TOP] + stats[major, cv2.CC_STAT_HEIGHT] - 1).astype(np.float32)
-    lateral = (centroids[major, 0] - rectangle[major] * (cols + 1) - (cols - 1) / 2).astype(np.float32)
-    theta = angles[rectangle[major]]
+    ).reshape(-1, n_across).astype(np.float32)
+    per_row = (sampled @ np.ones(n_across, np.float32)).reshape(-1, n_rows)
+    lateral_row = (sampled @ u).reshape(-1, n_rows)
+    # Runs of occupied rows: a start is an occupied row after an empty one, an end one before an
+    # empty one; np.nonzero lists both in (rectangle, row) order, so the k-th start pairs with the
+    # k-th end.
+    occupied = per_row > 0
+    before = np.zeros_like(occupied)
+    before[:, 1:] = occupied[:, :-1]
+    after = np.zeros_like(occupied)
+    after[:, :-1] = occupied[:, 1:]
+    rect, start = np.nonzero(occupied & ~before)
+    _, end = np.nonzero(occupied & ~after)
+    pixels, lateral_sum = np.cumsum(per_row, axis=1), np.cumsum(lateral_row, axis=1)
+    area = pixels[rect, end] - pixels[rect, start] + per_row[rect, start]
+    fill = area / float(n_rows * n_across)
+    keep = fill >= min_fill
+    if not keep.any():
+        return empty
+    rect, start, end, area, fill = rect[keep], start[keep], end[keep], area[keep], fill[keep]
+    far = end.astype(np.float32) * np.float32(step)
+    lateral = (lateral_sum[rect, end] - lateral_sum[rect, start] + lateral_row[rect, start]) / area
+    theta = angles[rect % n_angles]
+    origin = pivots[rect // n_angles]
     points = np.stack(
         [
-            shoulder[0] + far * np.cos(theta) - lateral * np.sin(theta),
-            shoulder[1] + far * np.sin(theta) + lateral * np.cos(theta),
+            origin[:, 0] + far * np.cos(theta) - lateral * np.sin(theta),
+            origin[:, 1] + far * np.sin(theta) + lateral * np.cos(theta),
         ],
         axis=1,
     ).astype(np.float32)
-    return points, (area[major] / (rows * cols)).astype(np.float32)
+    return points, fill.astype(np.float32), (rect // n_angles).astype(np.int64)
 
 
-def suppress_near(points: np.ndarray, scores: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Greedy non-maximum suppression: drop candidates within ``radius`` of a better one."""
+def suppress_near(
+    points: np.ndarray, scores: np.ndarray, radius: float, limit: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy non-maximum suppression: drop candidates within ``radius`` of a better one, then
+    keep at most ``limit`` of the best (the inference costs K² per limb)."""
+    if len(points) == 0:
+        return points, scores
     order = np.argsort(-scores, kind="stable")
     points, scores = points[order], scores[order]
-    close = np.linalg.norm(points[:, None] - points[None], axis=-1) < radius
-    keep = np.ones(len(points), bool)
-    for i in range(len(points)):
-        if keep[i]:
-            keep[i + 1 :] &= ~close[i, i + 1 :]
-    return points[keep], scores[keep]
+    # Only the best candidate of each cell of side radius/√2 competes (two in one cell are within
+    # the radius; greedy suppression is approximated), then one pass per kept candidate (at most
+    # ``limit``) removes the rest of its neighbourhood: O(limit · K), not the K × K distances.
+    cell = np.floor(points / max(radius / np.sqrt(2.0), 1e-6)).astype(np.int64)
+    _, first = np.unique(cell[:, 0] * 1_000_003 + cell[:, 1], return_index=True)
+    left = np.sort(first)
+    kept: list[int] = []
+    radius2 = radius * radius
+    while len(left) and (limit is None or len(kept) < limit):
+        best, left = left[0], left[1:]
+        kept.append(int(best))
+        d = points[left] - points[best]
+        left = left[d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] >= radius2]
+    return points[kept], scores[kept]
 
 
 def wrist_candidates(
@@ -166,6 +199,7 @@ def wrist_candidates(
 
 def detected_candidates(
     girdle: Girdle,
+    head: np.ndarray,
     energy: np.ndarray,
     blobs: list[SkinBlob],
     *,
@@ -175,27 +209,49 @@ def detected_candidates(
     min_fill: float = 0.04,
     reach_of_upper_arm: float = 2.6,
     rest_candidate: bool = True,
+    hypotheses: bool = True,
+    suppress_of_upper_arm: float = 0.3,
+    max_elbows: int = 32,
+    max_wrists: int = 32,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """All detected candidates of one frame, per joint name, as ``(points K×2, scores K)``.
 
-    ``rest_candidate`` adds, per elbow, the pose assumption's hanging arm (straight below the
-    shoulder, score 0), so a still arm — no motion, hence no motion candidate — keeps a state.
+    The paper's structure, joint by joint along the arm (§4.1.2):
+
+    - shoulders: the girdle assumed from the head at ``head`` and, with ``hypotheses``, the
+      hypotheses of :func:`~plugins.candidates.girdle.girdle_hypotheses` (the assumed girdle first);
+    - elbows: far borders of motion in upper-arm rectangles rotated about every shoulder
+      hypothesis (:func:`far_borders`), scored by fill × the hypothesis' prior; ``rest_candidate``
+      adds the hanging arm (straight below the assumed shoulder, score 0), so a still arm — no
+      motion, hence no motion candidate — keeps a state;
+    - wrists: skin blobs within reach (:func:`wrist_candidates`) — a hand in shade or behind the
+      body is no skin blob, so also the far borders of motion in forearm rectangles rotated about
+      every elbow candidate.
+
+    Near-duplicates (within ``suppress_of_upper_arm`` upper arms of a better candidate) are
+    suppressed and at most ``max_elbows`` / ``max_wrists`` kept, skin wrists first.
     """
+    girdles, priors = girdle_hypotheses(girdle, head) if hypotheses else ([girdle], np.ones(1))
+    length, width = length_of_upper_arm * girdle.upper_arm, width_of_arm * girdle.arm_width
+    radius = suppress_of_upper_arm * girdle.upper_arm
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for side in SIDES:
-        shoulder = girdle.shoulder(side)
-        out[f"shoulder_{side}"] = (shoulder[None].astype(np.float32), np.ones(1, np.float32))
-        points, scores = elbow_candidates(
-            energy, shoulder, length_of_upper_arm * girdle.upper_arm,
-            width_of_arm * girdle.arm_width, n_angles, min_fill,
-        )
-        points, scores = suppress_near(points, scores, 0.5 * girdle.arm_width)
+        shoulders = np.stack([g.shoulder(side) for g in girdles]).astype(np.float32)
+        out[f"shoulder_{side}"] = suppress_near(shoulders, priors.astype(np.float32), radius)
+        points, scores, pivot = far_borders(energy, shoulders, length, width, n_angles, min_fill)
+        elbows, elbow_scores = suppress_near(points, scores * priors[pivot].astype(np.float32), radius, max_elbows)
         if rest_candidate:
-            rest = shoulder + np.array([0.0, girdle.upper_arm])
-            points = np.vstack([points, rest[None]]).astype(np.float32)
-            scores = np.append(scores, np.float32(0.0))
-        out[f"elbow_{side}"] = (points, scores)
-        out[f"wrist_{side}"] = wrist_candidates(blobs, shoulder, reach_of_upper_arm * girdle.upper_arm)
+            rest = girdle.shoulder(side) + np.array([0.0, girdle.upper_arm])
+            elbows = np.vstack([elbows, rest[None]]).astype(np.float32)
+            elbow_scores = np.append(elbow_scores, np.float32(0.0))
+        out[f"elbow_{side}"] = (elbows, elbow_scores)
+        skin, skin_scores = wrist_candidates(blobs, girdle.shoulder(side), reach_of_upper_arm * girdle.upper_arm)
+        points, scores, _ = far_borders(energy, elbows, length, width, n_angles, min_fill)
+        # Skin wrists rank above every motion one: score 1 + likelihood.
+        out[f"wrist_{side}"] = suppress_near(
+            np.vstack([skin, points]).astype(np.float32),
+            np.concatenate([1.0 + skin_scores, scores]).astype(np.float32), radius, max_wrists,
+        )
     return out
 
 
@@ -214,6 +270,10 @@ class DetectedParams(BaseModel):
     min_fill: float = Field(0.04, ge=0, le=1, description="least share of a rectangle filled by motion")
     reach_of_upper_arm: float = Field(2.6, gt=0, description="wrists within this × upper arm of the shoulder")
     rest_candidate: bool = Field(True, description="add the hanging-arm elbow to every frame")
+    hypotheses: bool = Field(True, description="also search about leaned, bent and turned girdles")
+    suppress_of_upper_arm: float = Field(0.3, ge=0, description="candidates closer than this × upper arm merge")
+    max_elbows: int = Field(32, ge=1, description="most elbow candidates per side (inference costs K²)")
+    max_wrists: int = Field(32, ge=1, description="most wrist candidates per side")
 
 
 class DetectedCandidates(Node):
@@ -239,9 +299,11 @@ class DetectedCandidates(Node):
         p = self.params
         girdle = face_girdle(faces.faces[0], chosen_view(p.view, view))
         found = detected_candidates(
-            girdle, energy.mask, blobs.blobs, n_angles=p.n_angles,
+            girdle, np.array(faces.faces[0].centre), energy.mask, blobs.blobs, n_angles=p.n_angles,
             length_of_upper_arm=p.length_of_upper_arm, width_of_arm=p.width_of_arm,
             min_fill=p.min_fill, reach_of_upper_arm=p.reach_of_upper_arm, rest_candidate=p.rest_candidate,
+            hypotheses=p.hypotheses, suppress_of_upper_arm=p.suppress_of_upper_arm,
+            max_elbows=p.max_elbows, max_wrists=p.max_wrists,
         )
         joints = {name: joint_candidates(*found[name]) for name in CANDIDATE_JOINTS}
         return {"candidates": Candidates(strategy="detected", joints=joints)}

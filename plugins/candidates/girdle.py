@@ -5,6 +5,13 @@ upright upper body whose shoulders hang below the face, spread in proportion to 
 proportions depend on what the box encloses: a Haar face box covers brows to mouth, a skin-head
 box the whole head. They were measured on MoveNet keypoints of the real clip ``pose_1`` (face boxes)
 and on the renderer's truth (head boxes), in units of the box.
+
+The assumption is only a prior: a dancer leans, bends toward the camera and turns, and then the
+upright girdle misses the shoulders by an upper arm or more. :func:`girdle_hypotheses` samples the
+assumption's uncertainty — the girdle leaned about the head, its drop shortened (a torso bent
+toward the camera) and its width narrowed or reversed (a body turned away) — so the elbow search
+about the shoulders (§4.1.2) still starts from a shoulder near the true one; the upright girdle
+stays the first, best-scored hypothesis.
 """
 
 from __future__ import annotations
@@ -73,3 +80,40 @@ def shoulder_girdle(
 def face_girdle(face: Face, view: str | None = None) -> Girdle:
     """The girdle under a tracked :class:`Face`; ``view`` overrides the face's own view."""
     return shoulder_girdle((face.x, face.y, face.w, face.h), view or face.view, face.encloses)
+
+
+LEANS_DEG = (0.0, -45.0, 45.0)
+"""Torso lean about the head centre (image plane), degrees."""
+
+SPREADS = (1.0, 0.3, -0.4)
+"""Shoulder width as a share of the assumed: square on, turned side-on, turned away (reversed)."""
+
+DROPS = (1.0, 0.4)
+"""Shoulder drop below the head as a share of the assumed: upright, bent toward the camera."""
+
+
+def girdle_hypotheses(girdle: Girdle, centre: np.ndarray) -> tuple[list[Girdle], np.ndarray]:
+    """The girdle under every lean × spread × drop of :data:`LEANS_DEG`, :data:`SPREADS`,
+    :data:`DROPS`, about the head ``centre``; the upright girdle first.
+
+    Each hypothesis moves both shoulders' offsets from the head centre ``v`` to
+    ``R(lean) · diag(spread, drop) · v``. The prior score of a hypothesis falls with how far it
+    departs from the upright assumption: ``cos(lean) · |spread| · drop``, so 1 for the upright one.
+
+    Returns
+    -------
+    girdles : list of Girdle
+    scores : ndarray
+        Prior score of each, in (0, 1].
+    """
+    centre = np.asarray(centre, np.float64)
+    girdles, scores = [], []
+    for lean in LEANS_DEG:
+        c, s = np.cos(np.radians(lean)), np.sin(np.radians(lean))
+        rotation = np.array([[c, -s], [s, c]])
+        for spread in SPREADS:
+            for drop in DROPS:
+                moved = [centre + rotation @ ((shoulder - centre) * [spread, drop]) for shoulder in (girdle.left, girdle.right)]
+                girdles.append(Girdle(moved[0], moved[1], girdle.upper_arm, girdle.arm_width))
+                scores.append(c * abs(spread) * drop)
+    return girdles, np.asarray(scores)

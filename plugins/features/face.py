@@ -172,8 +172,10 @@ class FaceTrackParams(BaseModel):
     gate: float = Field(1.0, gt=0.0, description="detections within gate × face width of the prediction continue the track")
     max_missed: int = Field(15, ge=0, description="frames a face is carried by template matching")
     min_match: float = Field(0.5, ge=-1.0, le=1.0, description="least template correlation to keep tracking")
-    confirm: int = Field(2, ge=1, description="full-frame searches in a row that must see a face to replace a skin-head track")
-    redetect_every: int = Field(5, ge=1, description="frames between full-frame cascade runs while on a skin head")
+    search_scale_factor: float = Field(1.2, gt=1.0, description="cascade pyramid step of full-frame searches")
+    confirm: int = Field(2, ge=1, description="searches in a row that must see a face elsewhere to replace a skin-head track")
+    redetect_every: int = Field(15, ge=1, description="frames between cascade runs about a skin head")
+    search_every: int = Field(60, ge=1, description="frames between full-frame cascade searches while on a skin head or lost")
     size_smoothing: float = Field(0.5, ge=0.0, lt=1.0, description="weight of the old box size")
 
 
@@ -191,40 +193,87 @@ class FaceTracker:
         self.pending: Detection | None = None
         self.pending_count = 0
         self.frames_seen = 0
-        self.searched_full_frame = True
+        self.lost_for = 0
+        self.searched_elsewhere = False
+        self.equalised: np.ndarray | None = None
 
-    def _detections(self, image: np.ndarray, grey: np.ndarray) -> list[Detection]:
-        p = self.params
-        height, width = grey.shape
-        x0, y0, min_size, max_size = 0, 0, p.min_size, int(p.max_size * min(height, width))
-        window = grey
-        self.frames_seen += 1
-        full_frame = self.box is None or (
-            self.source == "skin_head" and self.frames_seen % p.redetect_every == 0
+    def _window(self, box: Box, shape: tuple[int, int]) -> tuple[int, int, int, int]:
+        """The search window ``(x0, y0, x1, y1)`` about a box's predicted centre."""
+        height, width = shape
+        cx, cy = _centre(box) + self.velocity
+        reach = 1.5 * max(box[2], box[3]) + self.params.min_size
+        return (
+            int(max(0, cx - reach)), int(max(0, cy - reach)),
+            int(min(width, cx + reach)), int(min(height, cy + reach)),
         )
-        self.searched_full_frame = full_frame
-        if not full_frame:
-            assert self.box is not None
-            # Search only around the track, for faces of about its size: ~30× faster than a full
-            # frame, and a face of the right size elsewhere would not continue the track anyway.
-            cx, cy = _centre(self.box) + self.velocity
-            reach = 1.5 * max(self.box[2], self.box[3]) + p.min_size
-            x0, y0 = int(max(0, cx - reach)), int(max(0, cy - reach))
-            x1, y1 = int(min(width, cx + reach)), int(min(height, cy + reach))
-            window = grey[y0:y1, x0:x1]
-            min_size = max(p.min_size, int(0.6 * self.box[2]))
-            max_size = max(min_size, int(1.6 * self.box[2]))
-        found = []
-        if min(window.shape) >= min_size:
+
+    def _cascades(self, image: np.ndarray, around: Box | None) -> list[Detection]:
+        """Cascade detections in the whole frame (``around`` None) or in a window about ``around``
+        for faces of about its size: a window is ~30× faster than a full frame, and a face of the
+        right size elsewhere would not continue the track anyway."""
+        p = self.params
+        if self.equalised is None:
+            # CLAHE is the dearest per-frame step: done only in frames whose cascades run.
+            self.equalised = equalised_grey(image)
+        grey = self.equalised
+        height, width = grey.shape
+        x0, y0, x1, y1 = 0, 0, width, height
+        min_size, max_size = p.min_size, int(p.max_size * min(height, width))
+        scale_factor = p.search_scale_factor
+        if around is not None:
+            x0, y0, x1, y1 = self._window(around, grey.shape)
+            min_size = max(p.min_size, int(0.6 * around[2]))
+            max_size = max(min_size, int(1.6 * around[2]))
+            scale_factor = p.scale_factor
+        window = grey[y0:y1, x0:x1]
+        if min(window.shape) < min_size:
+            return []
+        return [
+            Detection((d.box[0] + x0, d.box[1] + y0, d.box[2], d.box[3]), d.score, d.source)
+            for d in detect_faces(
+                np.ascontiguousarray(window), min_size=min_size, max_size=max_size,
+                scale_factor=scale_factor, min_neighbors=p.min_neighbors, profiles=p.profiles,
+            )
+        ]
+
+    def _detections(self, image: np.ndarray) -> list[Detection]:
+        """This frame's detections, with each detector run only as often as it pays.
+
+        A face track runs the cascades in a window about it every frame. A skin-head track (no
+        cascade fires on it) runs them about the head every ``redetect_every`` frames, in case a
+        real face turns up there, and over the whole frame every ``search_every`` frames, in case
+        the head was a skin-coloured distractor; a face so seen elsewhere is looked for again about
+        itself until it is confirmed. A lost track searches the whole frame every
+        ``search_every`` frames. The skin-head fallback is cheap and runs whenever the cascades
+        find nothing, about the track when there is one.
+        """
+        p = self.params
+        self.frames_seen += 1
+        self.searched_elsewhere = False
+        self.equalised = None
+        found: list[Detection] = []
+        if self.box is None:
+            self.lost_for += 1
+            if (self.lost_for - 1) % p.search_every == 0:
+                found = self._cascades(image, None)
+        elif self.source != "skin_head":
+            found = self._cascades(image, self.box)
+        elif self.pending is not None:
+            found = self._cascades(image, self.pending.box) + self._cascades(image, self.box)
+            self.searched_elsewhere = True
+        elif self.frames_seen % p.search_every == 0:
+            found = self._cascades(image, None)
+            self.searched_elsewhere = True
+        elif self.frames_seen % p.redetect_every == 0:
+            found = self._cascades(image, self.box)
+        if not found and p.fallback == "skin_head":
+            x0, y0, x1, y1 = (
+                (0, 0, image.shape[1], image.shape[0]) if self.box is None else self._window(self.box, image.shape[:2])
+            )
             found = [
                 Detection((d.box[0] + x0, d.box[1] + y0, d.box[2], d.box[3]), d.score, d.source)
-                for d in detect_faces(
-                    np.ascontiguousarray(window), min_size=min_size, max_size=max_size,
-                    scale_factor=p.scale_factor, min_neighbors=p.min_neighbors, profiles=p.profiles,
-                )
+                for d in skin_head_detections(image[y0:y1, x0:x1], min_area=p.min_head_area)
             ]
-        if not found and p.fallback == "skin_head":
-            found = skin_head_detections(image, min_area=p.min_head_area)
         return found
 
     def _accept(self, grey: np.ndarray, detection: Detection) -> Face:
@@ -242,7 +291,7 @@ class FaceTracker:
         patch = grey[max(0, iy) : iy + int(round(h)), max(0, ix) : ix + int(round(w))]
         if patch.size and min(patch.shape) >= 4:
             self.template = patch.copy()
-        self.source, self.view, self.missed = detection.source, detection.view, 0
+        self.source, self.view, self.missed, self.lost_for = detection.source, detection.view, 0, 0
         return Face(
             x=x, y=y, w=w, h=h, score=detection.score, source=detection.source,
             view=detection.view, encloses=self._encloses,
@@ -273,8 +322,9 @@ class FaceTracker:
 
     def step(self, image: np.ndarray) -> Face | None:
         """Detect and track in the next frame; the face, or None when there is none."""
-        grey = equalised_grey(image)
-        found = self._detections(image, grey)
+        # Template matching (normalised cross-correlation) needs no equalisation: plain grey.
+        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        found = self._detections(image)
         if self.box is None:
             return self._accept(grey, found[0]) if found else None
         predicted = _centre(self.box) + self.velocity
@@ -284,9 +334,11 @@ class FaceTracker:
             if np.linalg.norm(_centre(d.box) - predicted) <= self.params.gate * size
             and 0.6 <= d.box[2] / size <= 1.6
         ]
-        if near:
+        # Every search elsewhere updates the pending face, so a face that is not seen again is dropped.
+        confirmed = self.source == "skin_head" and self.searched_elsewhere and self._confirmed_elsewhere(found)
+        if near and not confirmed:
             return self._accept(grey, min(near, key=lambda d: np.linalg.norm(_centre(d.box) - predicted)))
-        if self.source == "skin_head" and self.searched_full_frame and self._confirmed_elsewhere(found):
+        if confirmed:
             # A real face, seen in consecutive frames, outranks a head guessed from skin colour.
             self.velocity = np.zeros(2)
             self.box = None

@@ -255,13 +255,20 @@ class Skin(Node):
         p = self.params
         # The first face replaces the prior outright; later ones adapt the model gradually.
         rate = p.adapt_rate if self.fitted else 1.0
-        mask = face_skin_mask(image.shape[:2], box)
+        # Fit on the face's own pixels: converting the whole frame would cost ~50× as much.
+        height, width = image.shape[:2]
+        x0, y0 = int(max(0, np.floor(box[0]))), int(max(0, np.floor(box[1])))
+        x1, y1 = int(min(width, np.ceil(box[0] + box[2]))), int(min(height, np.ceil(box[1] + box[3])))
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return
+        patch = np.ascontiguousarray(image[y0:y1, x0:x1])
+        mask = face_skin_mask(patch.shape[:2], (box[0] - x0, box[1] - y0, box[2], box[3]))
         if p.model == "gaussian_crcb":
-            fitted = fit_crcb_gaussian(image, mask, p.min_luma)
+            fitted = fit_crcb_gaussian(patch, mask, p.min_luma)
             if fitted is not None:
                 self.gaussian, self.fitted = self.gaussian.blend(fitted, rate), True
         else:
-            histogram = fit_hs_histogram(image, mask, p.min_luma)
+            histogram = fit_hs_histogram(patch, mask, p.min_luma)
             if histogram is not None:
                 blended = (1 - rate) * self.histogram + rate * histogram
                 self.histogram, self.fitted = blended / blended.max(), True

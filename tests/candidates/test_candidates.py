@@ -2,8 +2,13 @@ import cv2
 import numpy as np
 import pytest
 
-from plugins.candidates.detected import DetectedCandidates, elbow_candidates, suppress_near
-from plugins.candidates.girdle import shoulder_girdle
+from plugins.candidates.detected import (
+    DetectedCandidates,
+    detected_candidates,
+    far_borders,
+    suppress_near,
+)
+from plugins.candidates.girdle import girdle_hypotheses, shoulder_girdle
 from plugins.candidates.refine import refine_shoulder
 from plugins.candidates.uniform import UniformCandidates, grid_points
 from plugins.messages import Frame, Mask
@@ -30,7 +35,7 @@ def test_elbow_candidate_at_the_far_end_of_the_upper_arm():
     shoulder, elbow = np.array([60.0, 40.0]), np.array([90.0, 70.0])  # upper arm 42 px at 45°
     energy = np.zeros((120, 160), np.uint8)
     cv2.line(energy, (60, 40), (90, 70), 1, 6)
-    points, scores = elbow_candidates(energy, shoulder, length=60, width=8, n_angles=36)
+    points, scores, _ = far_borders(energy, shoulder, length=60, width=8, n_angles=36)
     best = points[np.argmax(scores)]
     assert np.linalg.norm(best - elbow) <= 4
     assert scores.max() > 0.5 * 42 * 6 / (60 * 8)
@@ -39,13 +44,13 @@ def test_elbow_candidate_at_the_far_end_of_the_upper_arm():
 def test_rectangle_longer_than_the_arm_stops_at_the_rectangle_end_along_a_straight_arm():
     shoulder = np.array([20.0, 60.0])
     energy = arm_energy(shoulder, (60, 60), (100, 60))
-    points, scores = elbow_candidates(energy, shoulder, length=45, width=8, n_angles=36)
+    points, scores, _ = far_borders(energy, shoulder, length=45, width=8, n_angles=36)
     best = points[np.argmax(scores)]
     assert best == pytest.approx([20 + 44, 60], abs=1.5)
 
 
 def test_no_motion_no_elbow_candidate_and_suppression_keeps_the_best():
-    points, scores = elbow_candidates(np.zeros((50, 50), np.uint8), np.array([25.0, 25.0]), 20, 6)
+    points, scores, _ = far_borders(np.zeros((50, 50), np.uint8), np.array([25.0, 25.0]), 20, 6)
     assert len(points) == 0 and len(scores) == 0
     kept, kept_scores = suppress_near(np.array([[0, 0], [1, 0], [10, 0]], np.float32), np.array([0.2, 0.9, 0.5], np.float32), 3)
     assert kept.tolist() == [[1, 0], [10, 0]] and kept_scores.tolist() == pytest.approx([0.9, 0.5])
@@ -63,9 +68,14 @@ def test_detected_node_on_a_synthetic_arm():
     out = node.process(0, faces=Faces(faces=[face]), energy=Mask(mask=energy), blobs=SkinBlobs(blobs=[hand, far]))["candidates"]
     assert out.strategy == "detected"
     assert set(out.joints) == {"shoulder_l", "shoulder_r", "elbow_l", "elbow_r", "wrist_l", "wrist_r"}
-    assert out.joints["shoulder_l"].points.tolist() == [pytest.approx(girdle.left.tolist())]
+    # The assumed girdle is the best-scored shoulder; its hypotheses follow.
+    shoulders = out.joints["shoulder_l"]
+    assert shoulders.points[0].tolist() == pytest.approx(girdle.left.tolist())
+    assert shoulders.scores[0] == 1.0 and (shoulders.scores[1:] < 1.0).all()
     assert np.linalg.norm(out.joints["elbow_l"].points - elbow, axis=1).min() <= 0.5 * np.linalg.norm(elbow - girdle.left)
-    assert out.joints["wrist_l"].points[:, 0].tolist() == pytest.approx([wrist[0]])
+    # The skin blob is the best wrist; the blob out of reach is no candidate.
+    assert out.joints["wrist_l"].points[0].tolist() == pytest.approx(wrist.tolist())
+    assert np.linalg.norm(out.joints["wrist_l"].points - [5, 115], axis=1).min() > 20
     empty = node.process(1, faces=Faces(), energy=Mask(mask=energy), blobs=SkinBlobs())["candidates"]
     assert all(len(j.points) == 0 for j in empty.joints.values())
 
@@ -84,3 +94,36 @@ def test_refine_moves_the_shoulder_onto_the_moving_upper_arm():
     cv2.line(energy, (50, 50), (50, 90), 1, 6)
     refined, coverage = refine_shoulder(energy, true_shoulder + [6.0, -4.0], elbow, width=6, radius=10)
     assert np.linalg.norm(refined - true_shoulder) <= 2.5 and coverage > 0.8
+
+
+def test_girdle_hypotheses_start_upright_and_lean_about_the_head():
+    girdle = shoulder_girdle((100, 50, 20, 20), "front", "face")
+    head = np.array([110.0, 60.0])
+    girdles, scores = girdle_hypotheses(girdle, head)
+    assert np.allclose(girdles[0].left, girdle.left) and scores[0] == 1.0 and scores.max() == 1.0
+    offset = girdle.left - head
+    c, s = np.cos(np.radians(45)), np.sin(np.radians(45))
+    leaned = head + np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
+    assert any(np.allclose(g.left, leaned) for g in girdles)
+
+
+def test_elbow_beyond_a_moving_torso_patch_is_a_candidate():
+    # The torso moving beside the shoulder is the major component of the rectangle along the arm;
+    # the arm's far border beyond it must still be a candidate.
+    shoulder, elbow = np.array([60.0, 60.0]), np.array([60.0, 100.0])
+    energy = np.zeros((160, 160), np.uint8)
+    energy[56:84, 50:72] = 1  # torso patch at the shoulder, 28 rows deep
+    cv2.line(energy, (60, 88), (60, 100), 1, 6)  # the upper arm's lower part, apart from it
+    points, _, _ = far_borders(energy, shoulder, length=48, width=8, n_angles=36)
+    assert np.linalg.norm(points - elbow, axis=1).min() <= 4  # the line's round cap and sampling
+
+
+def test_wrist_from_forearm_motion_without_a_skin_blob():
+    girdle = shoulder_girdle((70, 10, 20, 20), "front", "face")
+    elbow = girdle.left + np.array([5.0, 24.0])
+    wrist = elbow + np.array([22.0, 5.0])
+    energy = arm_energy(girdle.left, elbow, wrist, width=7)
+    found = detected_candidates(girdle, np.array([80.0, 20.0]), energy, [])
+    assert np.linalg.norm(found["elbow_l"][0] - elbow, axis=1).min() <= 0.25 * girdle.upper_arm
+    assert np.linalg.norm(found["wrist_l"][0] - wrist, axis=1).min() <= 0.25 * girdle.upper_arm
+    assert len(found["wrist_l"][0]) <= 32 and len(found["elbow_l"][0]) <= 33
