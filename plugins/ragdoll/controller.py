@@ -18,6 +18,7 @@ from plugins.ragdoll.descriptor import (
     hip_pelvis,
     pose_descriptor,
     temporal_descriptor,
+    travel_speed,
 )
 from plugins.ragdoll.rays import (
     ANCHORS,
@@ -115,6 +116,8 @@ class PersonRagdoll:
         self.active_rays = np.zeros((0, 3))
         history = database.config.history if database is not None else 1
         self._history: deque[np.ndarray] = deque(maxlen=history)
+        speed_frames = database.config.speed_frames if database is not None else 1
+        self._travel: deque[np.ndarray] = deque(maxlen=speed_frames + 1)
         self._centre_w, self._joint_w, self._share = _slot_matrices(ragdoll.masses)
         self._slot_mass = self._share.astype(bool) @ ragdoll.masses
         self._hips: np.ndarray | None = None
@@ -206,11 +209,16 @@ class PersonRagdoll:
             return None
         _, joints = self.ragdoll.state()
         self._history.append(pose_descriptor(joints, self.up))
+        self._travel.append(hip_centre(joints))
         config = self.database.config
         past = list(self._history)
         padded = [past[0]] * (config.history - len(past)) + past
         query = temporal_descriptor(np.array(padded), config.history, config.temporal, config.temporal_weight)[-1]
-        self.match = self.database.query(query, k=self.settings.neighbours)[0]
+        hips = np.array(self._travel)
+        # A lone first frame has no travel yet and reads as standing still.
+        speed = travel_speed(hips, np.full(len(hips), self.ragdoll.height), config.fps, config.speed_frames, self.up)
+        speed_now = speed[-1] if len(hips) > 1 else 0.0
+        self.match = self.database.query(query, k=self.settings.neighbours, speeds=np.array([speed_now]))[0]
         self.prediction = self.database.next_poses[self.match.index]
         return self.match
 

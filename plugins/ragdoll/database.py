@@ -17,12 +17,15 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from plugins.ragdoll.body import stature
 from plugins.ragdoll.descriptor import (
     DESCRIPTOR_VERSION,
     canonical_pose,
+    hip_centre,
     mirror_canonical,
     pose_descriptor,
     temporal_descriptor,
+    travel_speed,
 )
 
 
@@ -45,6 +48,15 @@ class DatabaseConfig:
     temporal: str = "stack"
     temporal_weight: float = 1.0
     mirror: bool = True
+    speed_weight: float = 2.0
+    """Descriptor units per stature/s of hip travel (:func:`travel_speed`); 0 matches poses only."""
+    speed_window: float = 0.4
+    """Seconds of trailing history the travel speed spans."""
+
+    @property
+    def speed_frames(self) -> int:
+        """``speed_window`` in frames at ``fps``."""
+        return max(int(round(self.speed_window * self.fps)), 1)
 
 
 def resample_joints(joints: np.ndarray, frame_time: float, fps: float) -> np.ndarray:
@@ -79,6 +91,7 @@ class MotionDatabase:
     clip_of : (N,) int array, index into ``clip_names``
     frame_of : (N,) int array, frame within its clip (at ``config.fps``)
     next_poses : (N, 15, 3) array, canonical pose (:func:`canonical_pose`) one frame later
+    speeds : (N,) array, the hips' :func:`travel_speed` at each entry (statures/s)
     """
 
     def __init__(
@@ -90,6 +103,7 @@ class MotionDatabase:
         next_poses: np.ndarray,
         clip_names: list[str],
         config: DatabaseConfig,
+        speeds: np.ndarray | None = None,
     ) -> None:
         self.descriptors = descriptors
         self.labels = labels
@@ -98,7 +112,11 @@ class MotionDatabase:
         self.next_poses = next_poses
         self.clip_names = clip_names
         self.config = config
+        self.speeds = np.zeros(len(labels)) if speeds is None else np.asarray(speeds, dtype=np.float64)
         self.tree = cKDTree(descriptors)
+        # Poses and travel in one space: a query that knows how fast the person moves (the ragdoll's
+        # does) is matched on both, one that does not (a single pose) on the pose alone.
+        self.motion_tree = cKDTree(np.column_stack([descriptors, config.speed_weight * self.speeds]))
 
     @property
     def actions(self) -> list[str]:
@@ -111,10 +129,11 @@ class MotionDatabase:
     @classmethod
     def build(cls, clips: Iterable[Clip], config: DatabaseConfig = DatabaseConfig()) -> MotionDatabase:
         """Compute the descriptors of all frames of ``clips`` at ``config.fps``."""
-        descriptors, labels, clip_of, frame_of, next_poses, names = [], [], [], [], [], []
+        descriptors, labels, clip_of, frame_of, next_poses, names, speeds = [], [], [], [], [], [], []
         for c, clip in enumerate(clips):
             names.append(clip.name)
             joints = resample_joints(clip.joints, clip.frame_time, config.fps)
+            speed = travel_speed(hip_centre(joints), stature(joints), config.fps, config.speed_frames)
             canonical = canonical_pose(joints)
             variants = [canonical, mirror_canonical(canonical)] if config.mirror else [canonical]
             for pose in variants:
@@ -125,13 +144,14 @@ class MotionDatabase:
                 successor = np.minimum(np.arange(len(pose)) + 1, len(pose) - 1)
                 next_poses.append(pose[successor])
                 labels.extend([clip.action] * len(pose))
+                speeds.append(speed)
                 clip_of.append(np.full(len(pose), c))
                 frame_of.append(np.arange(len(pose)))
         if not descriptors:
             raise ValueError("a motion database needs at least one clip")
         return cls(
             np.concatenate(descriptors), np.array(labels), np.concatenate(clip_of),
-            np.concatenate(frame_of), np.concatenate(next_poses), names, config,
+            np.concatenate(frame_of), np.concatenate(next_poses), names, config, np.concatenate(speeds),
         )
 
     @classmethod
@@ -161,6 +181,7 @@ class MotionDatabase:
         np.savez(
             partial, descriptors=self.descriptors, labels=self.labels, clip_of=self.clip_of,
             frame_of=self.frame_of, next_poses=self.next_poses, clip_names=np.array(self.clip_names),
+            speeds=self.speeds,
         )
         # Atomic, so two runs building the same database at once never read a half-written file.
         os.replace(partial, target)
@@ -170,17 +191,24 @@ class MotionDatabase:
         with np.load(path, allow_pickle=False) as data:
             return cls(
                 data["descriptors"], data["labels"], data["clip_of"], data["frame_of"],
-                data["next_poses"], data["clip_names"].tolist(), config,
+                data["next_poses"], data["clip_names"].tolist(), config, data["speeds"],
             )
 
-    def query(self, descriptors: np.ndarray, k: int = 1) -> list[Match]:
+    def query(self, descriptors: np.ndarray, k: int = 1, speeds: np.ndarray | None = None) -> list[Match]:
         """The prediction for each descriptor (M, D): majority label of its ``k`` nearest.
 
-        ``k=1`` is the paper's nearest neighbour. Ties go to the nearer neighbour's label.
+        ``k=1`` is the paper's nearest neighbour. Ties go to the nearer neighbour's label. With
+        ``speeds`` (M,), the travel speeds (statures/s) of the queries, entries are matched on
+        pose and speed (:attr:`DatabaseConfig.speed_weight`); without, on the pose alone.
         """
         q = np.atleast_2d(np.asarray(descriptors, dtype=np.float64))
         kk = max(1, min(k, len(self)))
-        distances, indices = self.tree.query(q, k=kk)
+        tree = self.tree
+        if speeds is not None:
+            speed = np.asarray(speeds, dtype=np.float64).reshape(len(q), 1)
+            q = np.hstack([q, self.config.speed_weight * speed])
+            tree = self.motion_tree
+        distances, indices = tree.query(q, k=kk)
         distances = distances.reshape(len(q), kk)
         indices = indices.reshape(len(q), kk)
         if kk == 1:

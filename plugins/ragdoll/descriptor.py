@@ -22,7 +22,7 @@ import numpy as np
 from plugins.messages import JOINTS
 from plugins.ragdoll.body import JOINT_INDEX, stature
 
-DESCRIPTOR_VERSION = 2
+DESCRIPTOR_VERSION = 3
 """Bumped whenever the descriptor changes, so cached databases are rebuilt."""
 
 SKELETON: tuple[tuple[str, str], ...] = (
@@ -170,3 +170,45 @@ def temporal_descriptor(
         past = d[np.maximum(t - k, 0)]
         parts.append(weight * (past if mode == "stack" else d - past))
     return np.concatenate(parts, axis=-1)
+
+
+def travel_speed(hips: np.ndarray, statures: np.ndarray, fps: float, window: int, up: np.ndarray = Y_UP) -> np.ndarray:
+    """Horizontal speed (T,) of the hips over the trailing ``window`` frames, in statures per second.
+
+    What a pose cannot show: a runner covers about four times a walker's ground per second (the
+    library's captures: 2.4 vs 0.67 statures/s), while from the front a walking and a running
+    pose differ mostly along the depth the rays barely see. Speed in statures is independent of
+    the person's size and of the depth the camera assumes. The first frame, with no past, takes
+    the next frame's displacement when there is one (a capture's start) and 0 otherwise.
+
+    Parameters
+    ----------
+    hips : (T, 3) array
+        Consecutive hip midpoints (:func:`hip_centre`).
+    statures : (T,) array
+        The person's stature per frame, same units.
+    fps : float
+        Frames per second of ``hips``.
+    window : int
+        Trailing frames the displacement spans (fewer at the start).
+    up : (3,) array
+        The vertical, whose part of the displacement (the bob) is left out.
+
+    Examples
+    --------
+    >>> hips = np.outer(np.arange(5.0), [0.1, 0.0, 0.0])  # 0.1 m per frame at 10 fps
+    >>> travel_speed(hips, np.full(5, 2.0), 10.0, 2).round(2).tolist()
+    [0.5, 0.5, 0.5, 0.5, 0.5]
+    """
+    h = np.asarray(hips, dtype=np.float64)
+    u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    t = np.arange(len(h))
+    start = np.maximum(t - max(int(window), 1), 0)
+    stop = t.copy()
+    first = stop == start
+    stop[first] = np.minimum(t[first] + 1, len(h) - 1)
+    shift = h[stop] - h[start]
+    shift = shift - np.outer(shift @ u, u)
+    frames = np.maximum(stop - start, 1)
+    speed = np.linalg.norm(shift, axis=1) * fps / frames
+    return speed / np.maximum(np.asarray(statures, dtype=np.float64), 1e-9)

@@ -56,6 +56,10 @@ class RagdollParams(BaseModel):
     temporal: Literal["stack", "velocity"] = "stack"
     temporal_weight: float = Field(1.0, ge=0)
     mirror: bool = Field(True, description="add each capture's mirror image to the database")
+    speed_weight: float = Field(
+        2.0, ge=0, description="weight of the hips' travel speed (statures/s) in the query; 0: pose only"
+    )
+    speed_window: float = Field(0.4, gt=0, description="seconds of history the travel speed spans")
     neighbours: int = Field(1, ge=1, description="nearest neighbours voting for the label")
     cache_dir: str | None = Field(None, description="database cache (default ~/.cache/motion-workbench/ragdoll)")
     image_width: int = Field(640, gt=0, description="image size for the assumed camera (no camera input)")
@@ -91,7 +95,7 @@ class _RagdollNode(Node):
         )
         config = DatabaseConfig(
             fps=p.fps, history=p.history, temporal=p.temporal, temporal_weight=p.temporal_weight,
-            mirror=p.mirror,
+            mirror=p.mirror, speed_weight=p.speed_weight, speed_window=p.speed_window,
         )
         self.database = MotionDatabase.cached(library_clips(p.clips, p.actions), config, p.cache_dir)
         self.people: dict[int, PersonRagdoll] = {}

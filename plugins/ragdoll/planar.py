@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pymunk
+import pymunk.batch
 from scipy.spatial.transform import Rotation
 
 from plugins.ragdoll.backend import ForceField, Placement, body_dimensions, body_inertia
@@ -27,6 +28,7 @@ from plugins.ragdoll.body import (
 )
 
 _UP = np.array([0.0, -1.0, 0.0])
+_ANGLE_POSITION = pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION
 _NORMAL = np.array([0.0, 0.0, -1.0])  # pymunk's +angle (x → −y, counter-clockwise) turns about −z
 
 
@@ -143,9 +145,13 @@ class PymunkRagdoll:
         self._centre_depth = rest_centres[:, 2]
 
     def _planar(self) -> tuple[np.ndarray, np.ndarray]:
-        positions = np.array([tuple(b.position) for b in self.bodies])
-        angles = np.array([b.angle for b in self.bodies])
-        return positions, angles
+        # One batched read of all 17 bodies (pymunk.batch packs angle, x, y per body, in the
+        # space's body order, which is ``self.bodies``'): reading them one property at a time
+        # was most of a frame's cost.
+        buffer = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(self.space, _ANGLE_POSITION, buffer)
+        packed = np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, 3)
+        return packed[:, 1:].copy(), packed[:, 0].copy()
 
     def relative_angles(self) -> np.ndarray:
         """(17,) each body's angle relative to its parent (0 for the pelvis), radians."""
@@ -175,8 +181,10 @@ class PymunkRagdoll:
         for _ in range(steps):
             centres, joints = self._to_camera(*self._planar())
             force = forces(centres, joints)
-            for body, (fx, fy) in zip(self.bodies, force[:, :2].tolist(), strict=True):
-                body.force = (fx, -fy)
+            planar = np.ascontiguousarray(np.column_stack([force[:, 0], -force[:, 1]]), dtype=np.float64)
+            buffer = pymunk.batch.Buffer()
+            buffer.set_float_buf(planar.tobytes())
+            pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.FORCE, buffer)
             self.space.step(self.timestep)
 
     def translate(self, offset: np.ndarray) -> None:

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from plugins.messages import Action
 from tests.conftest import ROOT, SHARED_DATA
@@ -84,6 +85,33 @@ def test_pymunk_pipeline_runs_on_a_rendered_walk(walk_right, tmp_path):
     labels = _labels(record, "/ragdoll/action")
     assert list(labels) == [0] and len(labels[0]) == 20
     assert set(labels[0]) <= {"stand", "walk", "run"}
+
+
+def test_two_rendered_people_get_two_tracks_and_their_own_actions(tmp_path):
+    data = tmp_path / "two"
+    result = _workbench(
+        "dataset", "render", "--clip", "walk", "--second-person", "run", "--view", "left", "--frames", "40",
+        "--size", "320x240", "--out", str(data),
+    )
+    assert result.returncode == 0, result.stderr
+    # The rendered pipeline with tracking by detection between the detector and the ragdolls, so
+    # the ids the ragdolls see are the tracker's, not the truth's.
+    spec = yaml.safe_load((PIPELINES / "ragdoll_action.yaml").read_text())
+    nodes = spec["nodes"]
+    at = next(i for i, node in enumerate(nodes) if node["id"] == "ragdoll")
+    nodes.insert(at, {"id": "tracks", "plugin": "hints.track", "in": {"hints": "hints.hints"}})
+    nodes[at + 1]["in"]["hints"] = "tracks.hints"
+    spec_path = tmp_path / "two_people.yaml"
+    spec_path.write_text(yaml.safe_dump(spec))
+    record = tmp_path / "two.mcap"
+    result = _workbench("run", str(spec_path), "--input", str(data), "--record", str(record))
+    assert result.returncode == 0, result.stderr
+    labels = _labels(record, "/ragdoll/action")
+    assert len(labels) == 2, f"track ids {sorted(labels)}"
+    majority = sorted(collections.Counter(track).most_common(1)[0][0] for track in labels.values())
+    # Measured: the walker 35/40 walk, the runner 22/40 run (11 walk) without the tracker.
+    assert majority == ["run", "walk"]
+    assert all(len(track) >= 30 for track in labels.values())
 
 
 @pytest.mark.skipif(not REAL_VIDEO.is_file(), reason=f"needs the shared pedestrian clip {REAL_VIDEO}")

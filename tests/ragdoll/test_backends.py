@@ -183,3 +183,25 @@ def test_prediction_forces_carry_no_net_force():
     # one common vector.
     shift = (pulls - inner) / masses[:, None]
     np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), atol=1e-9)
+
+
+def test_pymunk_batched_reads_and_forces_are_per_body():
+    ragdoll = PymunkRagdoll(1.75, np.array([0.0, 0.0, 5.0]))
+    ragdoll.bodies[3].angle = 0.3
+    positions, angles = ragdoll._planar()
+    np.testing.assert_allclose(positions, [tuple(b.position) for b in ragdoll.bodies])
+    np.testing.assert_allclose(angles, [b.angle for b in ragdoll.bodies])
+    push = np.zeros((17, 3))
+    push[5] = [2.0, 3.0, 0.0]
+    ragdoll.simulate(lambda centres, joints: push, 1)
+    # The same push through pymunk's per-body API (camera y is down, pymunk's y up).
+    reference = PymunkRagdoll(1.75, np.array([0.0, 0.0, 5.0]))
+    reference.bodies[3].angle = 0.3
+    reference.bodies[5].force = (2.0, -3.0)
+    reference.space.step(reference.timestep)
+    np.testing.assert_allclose(
+        [tuple(b.velocity) for b in ragdoll.bodies], [tuple(b.velocity) for b in reference.bodies], atol=1e-12
+    )
+    assert ragdoll.bodies[5].velocity.x > 0 and ragdoll.bodies[5].velocity.y < 0
+    reference.close()
+    ragdoll.close()

@@ -3,6 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from plugins.ragdoll.body import stature
 from plugins.ragdoll.database import (
     Clip,
     DatabaseConfig,
@@ -90,3 +91,18 @@ def test_cache_is_reused_and_keyed_by_content(tmp_path):
     changed = [Clip(c.name, c.joints * 1.01, c.frame_time, c.action) for c in clips]
     assert database_key(changed, config) != database_key(clips, config)
     assert database_key(clips, DatabaseConfig(fps=25.0)) != database_key(clips, config)
+
+
+def test_speed_tells_apart_clips_of_the_same_poses():
+    stride = synthetic_clip("stride", 60)
+    forward = np.arange(60)[:, None, None] * np.array([0.0, 0.0, 1.0])  # metres per frame
+    clips = [
+        Clip("slow", stride + 0.02 * forward, 1 / 30, "walk"),
+        Clip("fast", stride + 0.08 * forward, 1 / 30, "run"),
+    ]
+    db = MotionDatabase.build(clips, DatabaseConfig(fps=30.0))
+    np.testing.assert_allclose(db.speeds[db.labels == "walk"], 0.6 / stature(stride[0]), rtol=1e-6)
+    poses = pose_descriptor(stride[5:50:5])
+    for label, speed in (("walk", 0.3), ("run", 1.5)):
+        matches = db.query(poses, speeds=np.full(len(poses), speed))
+        assert {m.label for m in matches} == {label}

@@ -12,6 +12,7 @@ from plugins.ragdoll.descriptor import (
     mirror_canonical,
     pose_descriptor,
     temporal_descriptor,
+    travel_speed,
 )
 from tests.ragdoll.helpers import synthetic_clip
 
@@ -71,3 +72,15 @@ def test_temporal_descriptor_stacks_and_differences_previous_frames():
     velocity = temporal_descriptor(d, 3, "velocity", weight=0.5)
     np.testing.assert_array_equal(velocity[3], [6, 7, 1, 1, 2, 2])
     np.testing.assert_array_equal(temporal_descriptor(d, 1), d)
+
+
+def test_travel_speed_is_horizontal_statures_per_second_and_ignores_the_bob():
+    t = np.arange(30)
+    # 1.5 m/s forward at 30 fps, with a 5 cm vertical bob twice per second.
+    hips = np.column_stack([1.5 * t / 30, 0.9 + 0.05 * np.sin(2 * np.pi * 2 * t / 30), 0 * t])
+    speed = travel_speed(hips, np.full(30, 1.5), 30.0, 12)
+    np.testing.assert_allclose(speed, 1.0, atol=1e-9)
+    # Camera-frame hips (y down) give the same, and so does a person twice the size twice as fast.
+    down = hips * [1.0, -1.0, 1.0]
+    np.testing.assert_allclose(travel_speed(2 * down, np.full(30, 3.0), 30.0, 12, np.array([0, -1.0, 0])), speed)
+    assert travel_speed(hips[:1], np.ones(1), 30.0, 12).tolist() == [0.0]
