@@ -157,6 +157,8 @@ class DatasetCommand(Command):
         render.add_argument("--distractor", action="store_true", help="a moving skin-coloured ball")
         render.add_argument("--second-person", help="clip of a second person")
         render.add_argument("--seed", type=int, default=0)
+        render.add_argument("--framing", choices=("full", "upper"), default="full",
+                            help="frame the whole body (default) or the upper body only")
         render.add_argument("--out", required=True, type=Path, help="output directory")
         sheet = sub.add_parser("sheet", help="contact sheet of a rendered clip with its truth")
         sheet.add_argument("directory", type=Path, help="a directory written by `dataset render`")
@@ -196,6 +198,7 @@ class DatasetCommand(Command):
                 distractor=args.distractor,
                 second_person=second,
                 seed=args.seed,
+                framing=args.framing,
             )
         except ValueError as error:
             raise InputError(f"cannot render clip '{args.clip}': {error}") from error

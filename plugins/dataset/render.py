@@ -23,6 +23,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -46,6 +47,16 @@ from plugins.mocap import (
 )
 
 NEAR, FAR = 0.05, 60.0
+
+Framing = Literal["full", "upper"]
+
+UPPER_BODY_JOINTS: tuple[str, ...] = (
+    "head", "neck", "shoulder_l", "shoulder_r", "elbow_l", "elbow_r", "wrist_l", "wrist_r", "pelvis",
+)
+"""The joints an upper-body shot keeps in the picture (head to pelvis, both arms)."""
+UPPER_BODY_DISTANCE = 1.0
+"""Metres: where an upper-body shot's camera starts before backing away until the joints fit."""
+UPPER_BODY_INDICES: tuple[int, ...] = tuple(JOINTS.index(name) for name in UPPER_BODY_JOINTS)
 
 SKIN = (0.87, 0.64, 0.50)
 OUTFITS: tuple[dict[str, tuple[float, float, float]], ...] = (
@@ -371,6 +382,7 @@ def render_clip(
     distractor: bool = False,
     second_person: Motion | str | None = None,
     seed: int = 0,
+    framing: Framing = "full",
 ) -> Iterator[RenderedFrame]:
     """Render a clip from one camera, frame by frame, with its truth.
 
@@ -402,6 +414,12 @@ def render_clip(
         through its clip.
     seed : int
         Seeds the backdrop texture and the noise.
+    framing : {"full", "upper"}
+        What the camera keeps in the picture: every joint (default), or only the upper body's
+        (:data:`UPPER_BODY_JOINTS`); the camera then starts at most :data:`UPPER_BODY_DISTANCE`
+        away, so that the arms fill the image as in paper 000's upper-body shots, and the legs may
+        leave the picture. The truth is
+        exact either way (joints outside the image are projected all the same).
 
     Yields
     ------
@@ -424,13 +442,16 @@ def render_clip(
         shift = shift + 0.9 * right_on_image - 0.4 * toward
         people.append(replace(other, root_position=other.root_position + shift))
     joints_world = np.stack([person.joint_positions() for person in people], axis=1)
+    framed = joints_world if framing == "full" else joints_world[:, :, list(UPPER_BODY_INDICES)]
     cameras, _ = frame_cameras(
-        joints_world.reshape(count, -1, 3),
+        framed.reshape(count, -1, 3),
         toward,
         size=size,
         fov_deg=fov,
         elevation_deg=elevation,
-        distance=distance,
+        # The camera only ever backs away from its start until the points fit, so a close-up
+        # must start close.
+        distance=distance if framing == "full" else min(distance, UPPER_BODY_DISTANCE),
         follow=people[0].root_position if follow else None,
     )
     times = np.arange(count) * first.frame_time

@@ -30,6 +30,9 @@ class RenderedParams(BaseModel):
     distractor: bool = Field(False, description="a skin-coloured ball moving beside the person")
     second_person: str | None = Field(None, description="clip of a second person (id 1)")
     seed: int = 0
+    framing: Literal["full", "upper"] = Field(
+        "full", description="keep the whole body in the picture, or only head, arms and torso"
+    )
 
 
 class RenderedSource(Node):
@@ -78,6 +81,7 @@ class RenderedSource(Node):
                 distractor=params.distractor,
                 second_person=second,
                 seed=params.seed,
+                framing=params.framing,
             )
             for frame in rendered:
                 yield frame.time_ns, truth_messages(frame)

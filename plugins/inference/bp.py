@@ -173,11 +173,6 @@ class _DirectedEdge:
         return _rescale(np.log(np.maximum(summed, _TINY)) + top)
 
 
-def _change(new: np.ndarray, old: np.ndarray) -> float:
-    """Largest change of a normalised message, as probabilities (robust to -inf logs)."""
-    return float(np.max(np.abs(np.exp(new) - np.exp(old))))
-
-
 def _components(network: PairwiseMarkovNetwork) -> tuple[tuple[int, ...], ...]:
     """Connected components, each in breadth-first order from its lowest-numbered node."""
     seen = np.zeros(network.n_nodes, dtype=bool)
@@ -248,7 +243,7 @@ def belief_propagation(
     max_iterations : int
         Flooding iterations at most.
     tolerance : float
-        Convergence threshold on the largest change of a normalised message.
+        Convergence threshold on the largest change of a message normalised to sum 1.
     damping : float
         ``0 ≤ damping < 1``: flooding mixes ``damping`` of the previous message into each new one
         (in the probability domain), which helps loopy BP settle.
@@ -271,6 +266,10 @@ def belief_propagation(
     """
     if not 0.0 <= damping < 1.0:
         raise ValueError(f"damping must be in [0, 1), got {damping}")
+    if schedule in ("flooding", "sequential"):
+        return _batched(network, mode, max_iterations, tolerance, damping, record, schedule)
+    if schedule != "tree":
+        raise ValueError(f"unknown schedule {schedule!r}")
     directed: dict[tuple[int, int], _DirectedEdge] = {}
     for (i, j), table in zip(network.edges, network.log_pairwise, strict=True):
         directed[(i, j)] = _DirectedEdge(i, j, table, mode, reused=schedule != "tree")
@@ -315,49 +314,150 @@ def belief_propagation(
         return BeliefPropagationResult(
             beliefs, 1, True, 0.0, messages, {i: np.array(h) for i, h in history.items()}, mode
         )
-    if schedule not in ("flooding", "sequential"):
+    if schedule != "sequential":
         raise ValueError(f"unknown schedule {schedule!r}")
-    if schedule == "sequential":
-        # Leaves toward the roots, then back: on a forest this is the exact two-pass schedule.
-        order, _ = _tree_parents(network)
-        rank = {node: r for r, node in enumerate(order)}
-        sweep = sorted(directed, key=lambda key: (-rank[key[0]], -rank[key[1]]))
-        sweep += sorted(directed, key=lambda key: (rank[key[0]], rank[key[1]]))
+    return _batched(network, mode, max_iterations, tolerance, damping, record, schedule)
 
+
+def _sweep_batches(network: PairwiseMarkovNetwork, directed: Sequence[tuple[int, int]]) -> list[np.ndarray]:
+    """The sequential schedule's sweep as batches of mutually independent directed edges.
+
+    The sweep goes from the leaves toward the roots in reverse breadth-first order, then back (on
+    a forest: the exact two-pass schedule). An edge's message reads the messages into its source
+    from every neighbour but its destination; it must come after those the sweep updates before
+    it, and no later than those the sweep updates after it (which it must still see unchanged).
+    Levels assigned greedily in sweep order meet both, so updating level by level, each level at
+    once, gives exactly the in-place sweep's messages in far fewer, larger array operations.
+    """
+    order, _ = _tree_parents(network)
+    rank = {node: r for r, node in enumerate(order)}
+    index = {key: e for e, key in enumerate(directed)}
+    forward = sorted(directed, key=lambda key: (-rank[key[0]], -rank[key[1]]))
+    forward += sorted(directed, key=lambda key: (rank[key[0]], rank[key[1]]))
+    batches: list[list[int]] = []
+    for half in (forward[: len(directed)], forward[len(directed):]):
+        level: dict[tuple[int, int], int] = {}
+        for src, dst in half:
+            # Messages into src (read by this edge) and those this edge feeds (out of dst).
+            feeds_me = [level[(k, src)] + 1 for k in network.neighbours[src] if (k, src) in level and k != dst]
+            i_feed = [level[(dst, k)] for k in network.neighbours[dst] if (dst, k) in level and k != src]
+            level[(src, dst)] = max([0, *feeds_me, *i_feed])
+        depth = max(level.values(), default=-1) + 1
+        grouped: list[list[int]] = [[] for _ in range(depth)]
+        for key, value in level.items():
+            grouped[value].append(index[key])
+        batches.extend(grouped)
+    return [np.array(sorted(batch), dtype=np.int64) for batch in batches if batch]
+
+
+def _batched(
+    network: PairwiseMarkovNetwork,
+    mode: Mode,
+    max_iterations: int,
+    tolerance: float,
+    damping: float,
+    record: Sequence[int],
+    schedule: Schedule,
+) -> BeliefPropagationResult:
+    """Loopy BP whose messages are updated in batches, each one batched array step.
+
+    ``flooding`` is one batch of every directed edge per iteration; ``sequential`` is the sweep's
+    levels (:func:`_sweep_batches`), each level reading the messages the levels before it wrote.
+
+    States are padded to the largest ``K``: a padded state has evidence ``-inf`` (so it sends
+    nothing) and its table rows and columns are 0, so it receives nothing either; messages hold
+    ``log 1`` there, which keeps ``-inf − -inf`` out of the arithmetic. Each iteration is then a
+    handful of array operations over all ``2E`` directed edges, whatever their number, instead
+    of ``2E`` small ones (Eq. 13 for a whole batch of ``(i, j)`` at once; Eq. 14 at the end).
+    """
+    sizes = np.array(network.sizes)
+    n, width = network.n_nodes, int(sizes.max())
+    real = np.arange(width)[None, :] < sizes[:, None]  # n × K: which padded slots are states
+    unary = np.full((n, width), -np.inf)
+    for i, u in enumerate(network.log_unary):
+        unary[i, : len(u)] = u
+    pairs = [(i, j, table) for (i, j), table in zip(network.edges, network.log_pairwise, strict=True)]
+    directed = pairs + [(j, i, t.T) for i, j, t in pairs]
+    count = len(directed)
+    src = np.array([d[0] for d in directed], dtype=np.int64)
+    dst = np.array([d[1] for d in directed], dtype=np.int64)
+    reverse = np.concatenate([np.arange(len(pairs)) + len(pairs), np.arange(len(pairs))])
+    tables = np.full((count, width, width), 0.0 if mode == "sum" else -np.inf)
+    row_max = np.zeros((count, width))
+    for e, (_, _, table) in enumerate(directed):
+        if mode == "sum":
+            # Scaled per row as in _DirectedEdge: no row underflows, no exp per iteration.
+            top = np.max(table, axis=1)
+            top = np.where(np.isfinite(top), top, 0.0)
+            row_max[e, : len(top)] = top
+            tables[e, : table.shape[0], : table.shape[1]] = np.exp(table - top[:, None])
+        else:
+            tables[e, : table.shape[0], : table.shape[1]] = table
+    # Incoming messages summed per node with one reduceat over the edges sorted by destination.
+    by_dst = np.argsort(dst, kind="stable")
+    receivers, starts = np.unique(dst[by_dst], return_index=True)
+    dst_real = real[dst]
+    messages = np.zeros((count, width))
+    floor = np.log(_TINY)
+
+    def totals_of(current: np.ndarray) -> np.ndarray:
+        totals = unary.copy()
+        if count:
+            totals[receivers] += np.add.reduceat(current[by_dst], starts, axis=0)
+        return totals
+
+    def beliefs_of(current: np.ndarray) -> list[np.ndarray]:
+        totals = totals_of(current)
+        return [_normalise(totals[i, : sizes[i]]) for i in range(n)]
+
+    history: dict[int, list[np.ndarray]] = {i: [] for i in record}
+
+    def keep(current: np.ndarray) -> None:
+        beliefs = beliefs_of(current)
+        for i in record:
+            history[i].append(np.exp(beliefs[i]))
+
+    if record:
+        keep(messages)
     keep_old, keep_new = np.log(damping) if damping else -np.inf, np.log1p(-damping)
     iterations, residual, converged = 0, np.inf, False
-    while iterations < max_iterations and not converged:
-        residual = 0.0
-        if schedule == "flooding":
-            totals = [
-                unary[i] + sum((messages[(k, i)] for k in network.neighbours[i]), 0.0)
-                for i in range(network.n_nodes)
-            ]
-            updated = {}
-            for (src, dst), edge in directed.items():
-                new = edge.send(totals[src] - messages[(dst, src)], mode)
-                if damping:
-                    new = np.logaddexp(keep_new + new, keep_old + messages[(src, dst)])
-                residual = max(residual, _change(new, messages[(src, dst)]))
-                updated[(src, dst)] = new
-            messages = updated
-        else:
-            start = {key: messages[key] for key in directed}
-            for src, dst in sweep:
-                incoming = unary[src] + sum(
-                    (messages[(k, src)] for k in network.neighbours[src] if k != dst), 0.0
-                )
-                new = directed[(src, dst)].send(incoming, mode)
-                if damping:
-                    new = np.logaddexp(keep_new + new, keep_old + messages[(src, dst)])
-                messages[(src, dst)] = new
-            residual = max((_change(messages[key], start[key]) for key in directed), default=0.0)
+    batches = (
+        [np.arange(count)] if schedule == "flooding"
+        else _sweep_batches(network, list(zip(src.tolist(), dst.tolist(), strict=True)))
+    )
+    while count and iterations < max_iterations and not converged:
+        start = messages.copy()
+        for batch in batches:
+            inputs = totals_of(messages)[src[batch]] - messages[reverse[batch]]
+            if mode == "sum":
+                shifted = inputs + row_max[batch]
+                top = shifted.max(axis=1, keepdims=True)
+                if not np.all(np.isfinite(top)):
+                    raise ValueError("a node has no state with non-zero probability")
+                summed = np.matmul(np.exp(shifted - top)[:, None, :], tables[batch])[:, 0, :]
+                new = np.log(np.maximum(summed, _TINY)) + top
+            else:
+                new = np.maximum((tables[batch] + inputs[:, :, None]).max(axis=1), floor)
+            live = dst_real[batch]
+            new = np.where(live, new, -np.inf)
+            new -= new.max(axis=1, keepdims=True)
+            if damping:
+                new = np.logaddexp(keep_new + new, keep_old + np.where(live, messages[batch], -np.inf))
+            messages[batch] = np.where(live, new, 0.0)
+        p = np.where(dst_real, np.exp(messages), 0.0)
+        q = np.where(dst_real, np.exp(start), 0.0)
+        residual = float(np.max(np.abs(p / p.sum(1, keepdims=True) - q / q.sum(1, keepdims=True))))
         iterations += 1
         converged = residual < tolerance
         if record:
-            keep(beliefs_now())
+            keep(messages)
+    if not count:
+        iterations, residual, converged = 0, 0.0, True
+    log_messages = {
+        (int(s), int(d)): messages[e, : sizes[d]].copy() for e, (s, d) in enumerate(zip(src, dst, strict=True))
+    }
     return BeliefPropagationResult(
-        beliefs_now(), iterations, converged, residual, messages,
+        beliefs_of(messages), iterations, converged, residual, log_messages,
         {i: np.array(h) for i, h in history.items()}, mode,
     )
 

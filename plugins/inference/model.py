@@ -79,6 +79,10 @@ class FrameEvidence:
     params: EvidenceParams
     log_upper: dict[str, np.ndarray]  # side → K_elbow, log P(x_upper | shoulder, elbow)
     log_lower: dict[str, np.ndarray]  # side → K_elbow × K_wrist, log P(x_lower | elbow, wrist)
+    # The frame's network terms under each view's priors and its temporal links to the frames
+    # after it, filled by arm_network: a sliding window meets each frame up to `window` times.
+    factors: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = field(default_factory=dict)
+    links: dict[tuple[int, float], list[np.ndarray]] = field(default_factory=dict)
 
     @property
     def person(self) -> PersonFrame:
@@ -111,6 +115,53 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
     return FrameEvidence(observation, params, log_upper, log_lower)
 
 
+def frame_factors(
+    evidence: FrameEvidence, priors: ArmPriors
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """One frame's terms of Eq. (8) under ``priors``: the log unary of each state joint (in
+    :data:`STATE_JOINTS` order) and the log lower-arm pairwise of each side (evidence × prior)."""
+    key = id(priors)
+    if key in evidence.factors:
+        return evidence.factors[key]
+    obs, person = evidence.observation, evidence.person
+    normalised = {name: person.normalise(obs.candidates[name]) for name in STATE_JOINTS}
+    terms: dict[str, np.ndarray] = {}
+    lower = []
+    for side in SIDES:
+        elbow, wrist = f"elbow_{side}", f"wrist_{side}"
+        shoulder = person.normalise(obs.shoulders[side][:1])
+        prior_upper = priors.log_pair((f"shoulder_{side}", elbow), shoulder, normalised[elbow])[0]
+        # The shoulder is observed, so P_se becomes an elbow term; Eq. (8) divides the elbow,
+        # which has two spatial neighbours, by its marginal once.
+        terms[elbow] = (
+            evidence.log_upper[side] + prior_upper - priors.log_marginal(elbow, normalised[elbow])
+        )
+        terms[wrist] = np.zeros(len(normalised[wrist]))
+        lower.append(
+            evidence.log_lower[side]
+            + priors.log_pair((elbow, wrist), normalised[elbow], normalised[wrist])
+        )
+    evidence.factors[key] = ([terms[name] for name in STATE_JOINTS], lower)
+    return evidence.factors[key]
+
+
+def temporal_links(
+    before: FrameEvidence, after: FrameEvidence, temporal_sigma: float
+) -> list[np.ndarray]:
+    """Eq. (12)'s log ``P(s^t, s^{t+1}) = −|s^t − s^{t+1}|² / (2σ²)`` (up to a constant) of each
+    state joint between two consecutive frames, ``σ`` in shoulder widths of their mean unit."""
+    key = (after.observation.frame, temporal_sigma)
+    if key in before.links:
+        return before.links[key]
+    sigma = temporal_sigma * (before.person.unit + after.person.unit) / 2.0
+    links = []
+    for name in STATE_JOINTS:
+        delta = before.observation.candidates[name][:, None, :] - after.observation.candidates[name][None]
+        links.append(-np.einsum("abk,abk->ab", delta, delta) / (2.0 * sigma**2))
+    before.links[key] = links
+    return links
+
+
 def arm_network(
     evidences: Sequence[FrameEvidence], priors: ArmPriors, temporal_sigma: float = 0.25
 ) -> PairwiseMarkovNetwork:
@@ -123,34 +174,17 @@ def arm_network(
     edges: list[tuple[int, int]] = []
     pairwise: list[np.ndarray] = []
     for t, evidence in enumerate(evidences):
-        obs, person = evidence.observation, evidence.person
         base = 4 * t
-        normalised = {name: person.normalise(obs.candidates[name]) for name in STATE_JOINTS}
-        terms: dict[str, np.ndarray] = {}
-        for side in SIDES:
-            elbow, wrist = f"elbow_{side}", f"wrist_{side}"
-            shoulder = person.normalise(obs.shoulders[side][:1])
-            prior_upper = priors.log_pair((f"shoulder_{side}", elbow), shoulder, normalised[elbow])[0]
-            terms[elbow] = (
-                evidence.log_upper[side] + prior_upper - priors.log_marginal(elbow, normalised[elbow])
-            )
-            terms[wrist] = np.zeros(len(normalised[wrist]))
-            edges.append((base + STATE_JOINTS.index(elbow), base + STATE_JOINTS.index(wrist)))
-            pairwise.append(
-                evidence.log_lower[side]
-                + priors.log_pair((elbow, wrist), normalised[elbow], normalised[wrist])
-            )
-        unary.extend(terms[name] for name in STATE_JOINTS)
+        terms, lower = frame_factors(evidence, priors)
+        unary.extend(terms)
+        for k, side in enumerate(SIDES):
+            edges.append((base + STATE_JOINTS.index(f"elbow_{side}"),
+                          base + STATE_JOINTS.index(f"wrist_{side}")))
+            pairwise.append(lower[k])
         if t > 0:
-            previous = evidences[t - 1]
-            unit = (previous.person.unit + person.unit) / 2.0
-            sigma = temporal_sigma * unit
-            for k, name in enumerate(STATE_JOINTS):
-                before = previous.observation.candidates[name]
-                now = obs.candidates[name]
-                squared = np.sum((before[:, None, :] - now[None, :, :]) ** 2, axis=2)
+            for k, link in enumerate(temporal_links(evidences[t - 1], evidence, temporal_sigma)):
                 edges.append((base - 4 + k, base + k))
-                pairwise.append(-squared / (2.0 * sigma**2))
+                pairwise.append(link)
     return PairwiseMarkovNetwork(unary, edges, pairwise)
 
 

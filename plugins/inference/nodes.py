@@ -57,6 +57,10 @@ class MultiFrameParams(ArmInferenceParams):
     schedule: Literal["sequential", "flooding"] = Field(
         "sequential", description="loopy BP message order: in-place sweeps, or all at once"
     )
+    history_joints: list[Literal["elbow_l", "elbow_r", "wrist_l", "wrist_r"]] = Field(
+        default_factory=lambda: ["elbow_l", "wrist_l"],
+        description="joints whose belief history is output (paper Fig. 7(c) shows two)",
+    )
     max_iterations: int = Field(30, ge=1)
     tolerance: float = Field(1e-4, gt=0, description="largest message change at convergence")
     damping: float = Field(0.0, ge=0, lt=1)
@@ -232,4 +236,8 @@ class MultiFrameInference(Node):
                 damping=self.params.damping,
             )
         pose, view, beliefs, history = estimate_messages(estimate, by_frame.get(frame))
+        history.joints = {
+            name: values for name, values in history.joints.items()
+            if name in self.params.history_joints
+        }
         return {"pose2d": pose, "view": view, "beliefs": beliefs, "history": history}

@@ -162,3 +162,30 @@ def test_source_node_emits_every_port_each_frame():
         assert messages["pose3d"].frame_id == "camera"
         assert messages["view"].view == "left" and messages["view"].azimuth_deg == 30.0
         assert all(m.frame == index for m in messages.values())
+
+
+def test_upper_framing_brings_the_arms_closer_and_keeps_them_in_the_picture():
+    full = list(render_clip("punch", size=SIZE, frames=8))
+    upper = list(render_clip("punch", size=SIZE, frames=8, framing="upper"))
+    arms = [JOINTS.index(n) for n in ("shoulder_l", "elbow_l", "wrist_l", "shoulder_r", "elbow_r", "wrist_r")]
+
+    def upper_arm(frames):
+        return np.mean([np.linalg.norm(f.joints_2d[0, arms[0]] - f.joints_2d[0, arms[1]]) for f in frames])
+
+    assert upper_arm(upper) > 1.4 * upper_arm(full)
+    for frame in upper:
+        points = frame.joints_2d[0, arms]
+        assert np.all((points >= 0) & (points < SIZE)), "the arms must stay in an upper-body shot"
+        # The truth is the same projection either way: each 3D joint lands on its 2D pixel.
+        np.testing.assert_allclose(frame.camera.project(frame.joints_3d[0]), frame.joints_2d[0])
+
+
+def test_render_command_takes_the_framing(tmp_path, capsys):
+    command = DatasetCommand()
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args(["render", "--clip", "punch", "--frames", "2", "--size", "96x72",
+                              "--framing", "upper", "--out", str(tmp_path)])
+    assert command.run(args) == 0
+    assert (tmp_path / "video.mp4").is_file()
+    assert parser.parse_args(["render", "--clip", "punch", "--out", str(tmp_path)]).framing == "full"

@@ -73,7 +73,8 @@ def test_missing_girdle_gives_empty_messages(prior_file):
 
 
 def test_multi_frame_node_reports_the_window_centre_with_history(prior_file):
-    params = MultiFrameInference.Params(priors={"front": prior_file}, views=["front"], window=3)
+    params = MultiFrameInference.Params(priors={"front": prior_file}, views=["front"], window=3,
+                                        history_joints=ARMS)
     node = MultiFrameInference(params, Context(node_id="multi"))
     assert node.window().size == 3 and node.window().before == 1
     pose = random_pose(np.random.default_rng(2))
@@ -86,8 +87,10 @@ def test_multi_frame_node_reports_the_window_centre_with_history(prior_file):
     assert 1 <= iterations <= 10 and out["beliefs"].converged
     assert history.joints["wrist_l"].shape == (iterations + 1, len(grid_candidates()))
     # At the end of a stream the window is clipped; the node still answers for its frame.
+    node.params.history_joints = ["wrist_r"]
     out = node.process(2, candidates=[c for c, _ in pairs[1:]], energy=[e for _, e in pairs[1:]])
     assert out["pose2d"].people and out["pose2d"].people[0].joints["wrist_l"]
+    assert set(out["history"].joints) == {"wrist_r"}
 
 
 def test_a_missing_prior_file_is_an_input_error(tmp_path):
