@@ -14,6 +14,8 @@ nodes:
   - id: parts
     plugin: hints.silhouette
     in: {image: frames.image}
+    # In the first frame's pixels: the hand-held camera's shake would read as the people's travel.
+    params: {stabilised: true}
   - id: tracks
     plugin: hints.track
     in: {hints: parts.hints}

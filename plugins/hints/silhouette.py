@@ -307,7 +307,46 @@ def silhouette_parts(blob: Blob) -> list[tuple[str, float, float, float]]:
             add(name, int(out[np.argmax(np.abs(across[out]))]))
 
     parts.append(("torso", float(blob.centroid[0]), float(blob.centroid[1]), quality))
-    return parts
+    return anatomical_parts(parts, blob)
+
+
+HEAD_TOP_TO_CENTRE = 0.065
+"""Head top to the head's centre, in statures (Winter: centre 0.935 H, radius 0.065 H)."""
+SOLE_TO_ANKLE = 0.039
+"""Sole to ankle joint, in statures (Winter)."""
+HAND_LENGTH = 0.108
+"""Wrist to fingertip, in statures (Winter)."""
+SHOULDER_HEIGHT = 0.818
+"""Shoulder joint above the soles, in statures (Winter)."""
+
+
+def anatomical_parts(
+    parts: list[tuple[str, float, float, float]], blob: Blob
+) -> list[tuple[str, float, float, float]]:
+    """Silhouette extremities moved onto the points the hint names mean: joints and head centre.
+
+    An outline's extremities are the head's top, the soles and the fingertips, but a hint names
+    the head (its centre), a foot (the ankle) and a hand (the wrist), as the simulated detector and
+    the ragdoll's anchors do. Left as they are, the hints span the whole stature while the anchors
+    span 0.9 of it, so a ragdoll fitted to them sits 10% too close and keeps bending its limbs to
+    reach them. The box height is taken as the stature: the head point moves down by the head's
+    radius, the feet up by the ankle's height, and each hand a hand's length toward its shoulder
+    (on the body's axis at shoulder height).
+    """
+    _, y0, _, h = blob.box
+    shoulder = np.array([blob.axis_x, y0 + (1.0 - SHOULDER_HEIGHT) * h])
+    moved = []
+    for name, x, y, reliability in parts:
+        if name == "head":
+            y += HEAD_TOP_TO_CENTRE * h
+        elif name.startswith("foot_"):
+            y -= SOLE_TO_ANKLE * h
+        elif name.startswith("hand_"):
+            towards = shoulder - (x, y)
+            step = min(HAND_LENGTH * h, float(np.linalg.norm(towards)))
+            x, y = (np.array([x, y]) + step * towards / max(float(np.linalg.norm(towards)), 1e-9)).tolist()
+        moved.append((name, float(x), float(y), reliability))
+    return moved
 
 
 def arm_parts(arms: Pose2D, box: tuple[float, float, float, float]) -> list[BodyPart]:
@@ -375,6 +414,10 @@ class SilhouetteHints(Node):
         )
         min_aspect: float = Field(1.1, gt=0, description="Smallest blob height/width.")
         max_aspect: float = Field(5.0, gt=0, description="Largest blob height/width.")
+        stabilised: bool = Field(
+            False,
+            description="Report hints in the reference frame's pixels (camera shake and pan removed).",
+        )
 
     def __init__(self, params, context):  # type: ignore[no-untyped-def]
         super().__init__(params, context)
@@ -412,7 +455,33 @@ class SilhouetteHints(Node):
                 ]
                 if arms is not None:
                     parts += arm_parts(arms, box)
+                if self.params.stabilised:
+                    parts, box = self._to_reference(parts, box, scale)
                 people.append(PersonHints(id=index, parts=parts, box=box))
         if scale != 1.0:
             mask = cv2.resize(mask, (full.shape[1], full.shape[0]), interpolation=cv2.INTER_NEAREST)
         return {"hints": BodyPartHints(people=people), "mask": Mask(mask=mask)}
+
+    def _to_reference(
+        self, parts: list[BodyPart], box: tuple[float, float, float, float], scale: float
+    ) -> tuple[list[BodyPart], tuple[float, float, float, float]]:
+        """Parts and box moved into the pixels of the background's reference frame.
+
+        A hand-held camera shakes and pans by tens of pixels a second (this clip: 50 px in its
+        first 10 frames), as much as a distant pedestrian walks; a consumer that assumes a still
+        camera, as the ragdoll does, reads that motion as the person's. In the reference frame the
+        scene stands still. The box becomes the extent of its moved corners.
+        """
+        to_reference = self.background.to_reference
+        points = np.array([[part.x, part.y] for part in parts]).reshape(-1, 2)
+        x, y, w, h = box
+        corners = np.array([[x, y], [x + w, y], [x, y + h], [x + w, y + h]])
+        moved = cv2.perspectiveTransform(
+            np.concatenate([points, corners])[None] * scale, to_reference
+        )[0] / scale
+        low, high = moved[len(points):].min(axis=0), moved[len(points):].max(axis=0)
+        parts = [
+            part.model_copy(update={"x": float(px), "y": float(py)})
+            for part, (px, py) in zip(parts, moved[: len(points)], strict=True)
+        ]
+        return parts, (float(low[0]), float(low[1]), float(high[0] - low[0]), float(high[1] - low[1]))

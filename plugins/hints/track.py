@@ -50,14 +50,17 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def association_cost(
-    predicted: np.ndarray, detected: np.ndarray, max_distance: float
+    predicted: np.ndarray, detected: np.ndarray, max_distance: float, max_scale: float = np.inf
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cost of explaining each detection by each track, and which pairs pass the gate.
 
     ``cost = (1 - IoU) + d / h`` where ``d`` is the distance between the box centres and ``h`` the
     mean height of the two boxes, so the cost is scale-free; a pair is feasible when
-    ``d / h <= max_distance``. The distance term keeps small, fast people (whose boxes no longer
-    overlap from frame to frame) matchable where IoU alone is zero.
+    ``d / h <= max_distance`` and the heights differ by at most a factor ``max_scale``. The
+    distance term keeps small, fast people (whose boxes no longer overlap from frame to frame)
+    matchable where IoU alone is zero; the scale gate keeps a track from jumping between a whole
+    silhouette and a fragment of it (a head, a pair of legs) or a group it merged into, which
+    moves its box by half a body in one frame.
 
     Parameters
     ----------
@@ -66,6 +69,8 @@ def association_cost(
     detected : ndarray, shape (M, 4)
     max_distance : float
         Gate on the centre distance, in box heights.
+    max_scale : float
+        Gate on the ratio of the boxes' heights (≥ 1).
 
     Returns
     -------
@@ -79,7 +84,9 @@ def association_cost(
     distance = np.linalg.norm(centre_p[:, None, :] - centre_d[None, :, :], axis=2)
     height = np.maximum((predicted[:, None, 3] + detected[None, :, 3]) / 2, 1e-9)
     relative = distance / height
-    return (1.0 - box_iou(predicted, detected)) + relative, relative <= max_distance
+    scale = np.abs(np.log(np.maximum(predicted[:, None, 3], 1e-9) / np.maximum(detected[None, :, 3], 1e-9)))
+    feasible = (relative <= max_distance) & (scale <= np.log(max_scale))
+    return (1.0 - box_iou(predicted, detected)) + relative, feasible
 
 
 def assign(cost: np.ndarray, feasible: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -135,6 +142,8 @@ class BoxTracker:
         Association gate, in box heights (see :func:`association_cost`).
     velocity_smoothing : float
         Weight of the newest displacement in the exponentially smoothed velocity.
+    max_scale : float
+        Association gate on the ratio of box heights (see :func:`association_cost`).
     """
 
     def __init__(
@@ -143,8 +152,9 @@ class BoxTracker:
         max_misses: int = 10,
         max_distance: float = 1.0,
         velocity_smoothing: float = 0.5,
+        max_scale: float = np.inf,
     ) -> None:
-        self.min_hits, self.max_misses = min_hits, max_misses
+        self.min_hits, self.max_misses, self.max_scale = min_hits, max_misses, max_scale
         self.max_distance, self.velocity_smoothing = max_distance, velocity_smoothing
         self.tracks: list[Track] = []
         self.next_id = 0
@@ -153,7 +163,7 @@ class BoxTracker:
         """Match this frame's boxes (M×4) to the tracks; returns each box's track id, or -1."""
         boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
         predicted = np.array([track.predicted() for track in self.tracks]).reshape(-1, 4)
-        cost, feasible = association_cost(predicted, boxes, self.max_distance)
+        cost, feasible = association_cost(predicted, boxes, self.max_distance, self.max_scale)
         matches, lost, new = assign(cost, feasible)
         ids = np.full(len(boxes), -1, dtype=np.int64)
         for row, col in matches:
@@ -209,19 +219,26 @@ class TrackHints(Node):
 
     class Params(BaseModel):
         model_config = ConfigDict(extra="forbid")
-        min_hits: int = Field(3, ge=1, description="Consecutive matches before a track gets an id.")
+        # Defaults measured on the real pedestrian clip, whose silhouettes split and merge: a
+        # track that may jump a full box height (the old gate) or between a body and its fragment
+        # moved its box at 1.9 box heights/s median, a run; these gates give 0.6, a walk.
+        min_hits: int = Field(5, ge=1, description="Consecutive matches before a track gets an id.")
         max_misses: int = Field(
             10, ge=0, description="Frames a track coasts unmatched before it dies."
         )
         max_distance: float = Field(
-            1.0, gt=0, description="Gate: centre distance at most this many box heights."
+            0.5, gt=0, description="Gate: centre distance at most this many box heights."
         )
-        velocity_smoothing: float = Field(0.5, gt=0, le=1)
+        velocity_smoothing: float = Field(0.2, gt=0, le=1)
+        max_scale: float = Field(
+            1.5, ge=1, description="Gate: box heights differ by at most this factor."
+        )
 
     def __init__(self, params, context):  # type: ignore[no-untyped-def]
         super().__init__(params, context)
         self.tracker = BoxTracker(
-            params.min_hits, params.max_misses, params.max_distance, params.velocity_smoothing
+            params.min_hits, params.max_misses, params.max_distance, params.velocity_smoothing,
+            params.max_scale,
         )
 
     def process(self, frame: int, hints: BodyPartHints) -> dict[str, BodyPartHints]:

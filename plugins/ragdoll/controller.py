@@ -47,6 +47,7 @@ class ControlSettings:
     travel_speed: float = 0.5  # m/s above which the ragdoll turns to face its travel
     travel_smoothing: float = 0.7  # share of the previous velocity kept each frame
     max_turn_deg: float = 5.0  # most that turn per frame
+    sight_scale: float = 0.04  # angular stature (rad) at which depth travel counts half (travel_speed)
 
 
 def _slot_matrices(masses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -216,7 +217,10 @@ class PersonRagdoll:
         query = temporal_descriptor(np.array(padded), config.history, config.temporal, config.temporal_weight)[-1]
         hips = np.array(self._travel)
         # A lone first frame has no travel yet and reads as standing still.
-        speed = travel_speed(hips, np.full(len(hips), self.ragdoll.height), config.fps, config.speed_frames, self.up)
+        speed = travel_speed(
+            hips, np.full(len(hips), self.ragdoll.height), config.fps, config.speed_frames, self.up,
+            self.settings.sight_scale,
+        )
         speed_now = speed[-1] if len(hips) > 1 else 0.0
         self.match = self.database.query(query, k=self.settings.neighbours, speeds=np.array([speed_now]))[0]
         self.prediction = self.database.next_poses[self.match.index]

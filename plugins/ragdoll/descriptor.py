@@ -172,7 +172,10 @@ def temporal_descriptor(
     return np.concatenate(parts, axis=-1)
 
 
-def travel_speed(hips: np.ndarray, statures: np.ndarray, fps: float, window: int, up: np.ndarray = Y_UP) -> np.ndarray:
+def travel_speed(
+    hips: np.ndarray, statures: np.ndarray, fps: float, window: int, up: np.ndarray = Y_UP,
+    sight_scale: float = 0.0,
+) -> np.ndarray:
     """Horizontal speed (T,) of the hips over the trailing ``window`` frames, in statures per second.
 
     What a pose cannot show: a runner covers about four times a walker's ground per second (the
@@ -193,6 +196,14 @@ def travel_speed(hips: np.ndarray, statures: np.ndarray, fps: float, window: int
         Trailing frames the displacement spans (fewer at the start).
     up : (3,) array
         The vertical, whose part of the displacement (the bob) is left out.
+    sight_scale : float
+        For hips seen by a camera at the origin (its frame), the angular stature (radians) at
+        which travel along the line of sight counts half. A camera fixes where a person is across
+        its rays to the pixel but their depth only through their apparent size: the depth's error
+        is about 1/a times the sideways one, ``a`` = stature / distance the person's angular
+        size. Travel along the line of sight is therefore shrunk by ``a² / (a² + sight_scale²)``
+        (a Wiener gain): near people keep all of it, a far person's wandering depth — which reads
+        as running — is discounted. 0 (captures, truth) takes the displacement as it is.
 
     Examples
     --------
@@ -209,6 +220,14 @@ def travel_speed(hips: np.ndarray, statures: np.ndarray, fps: float, window: int
     stop[first] = np.minimum(t[first] + 1, len(h) - 1)
     shift = h[stop] - h[start]
     shift = shift - np.outer(shift @ u, u)
+    if sight_scale > 0.0:
+        sight = h[stop] - np.outer(h[stop] @ u, u)
+        distance = np.linalg.norm(h[stop], axis=1)
+        sight = sight / np.maximum(np.linalg.norm(sight, axis=1, keepdims=True), 1e-9)
+        angular = np.asarray(statures, dtype=np.float64)[stop] / np.maximum(distance, 1e-9)
+        gain = angular**2 / (angular**2 + sight_scale**2)
+        along = np.sum(shift * sight, axis=1)
+        shift = shift - ((1.0 - gain) * along)[:, None] * sight
     frames = np.maximum(stop - start, 1)
     speed = np.linalg.norm(shift, axis=1) * fps / frames
     return speed / np.maximum(np.asarray(statures, dtype=np.float64), 1e-9)

@@ -49,6 +49,12 @@ class RagdollParams(BaseModel):
         0.5, ge=0, description="hip speed (m/s) above which the ragdoll turns to face where it goes"
     )
     max_turn_deg: float = Field(5.0, ge=0, description="most that turn per frame, degrees (0: never turn)")
+    # 0.04: the real clip's far pedestrians (angular stature ~0.065) keep ~70% of their depth
+    # travel, a rendered frontal run (0.14–0.3) ~93–99%; 0.07 cost the frontal runs 0.06.
+    sight_scale: float = Field(
+        0.04, ge=0,
+        description="angular stature (rad) at which travel along the line of sight counts half in the speed",
+    )
     max_unseen: int = Field(5, ge=0, description="frames a person may be missing before the ragdoll goes")
     clips: list[str] | None = Field(None, description="database clips (default: the whole library)")
     actions: list[str] | None = Field(None, description="keep only clips with these actions, e.g. [stand, walk, run]")
@@ -91,7 +97,7 @@ class _RagdollNode(Node):
             steps=p.steps, ray_gain=p.ray_gain, prediction_gain=p.prediction_gain,
             ray_sigma=p.ray_sigma, min_score=p.min_score, swap_sides=p.swap_sides,
             neighbours=p.neighbours, bundle_ridge=p.bundle_ridge, fps=p.fps,
-            travel_speed=p.travel_speed, max_turn_deg=p.max_turn_deg,
+            travel_speed=p.travel_speed, max_turn_deg=p.max_turn_deg, sight_scale=p.sight_scale,
         )
         config = DatabaseConfig(
             fps=p.fps, history=p.history, temporal=p.temporal, temporal_weight=p.temporal_weight,

@@ -10,6 +10,9 @@ import numpy as np
 import pytest
 
 from plugins.hints.silhouette import (
+    HAND_LENGTH,
+    SHOULDER_HEIGHT,
+    SOLE_TO_ANKLE,
     SilhouetteHints,
     blob_quality,
     boundary_extremities,
@@ -71,7 +74,19 @@ def test_silhouette_parts_land_on_the_drawn_figure():
     assert Counter({name: len(v) for name, v in found.items()}) == Counter(
         head=1, torso=1, hand_l=1, hand_r=1, foot_l=1, foot_r=1
     )
+    # The hints name the head's centre, the ankles and the wrists, not the outline's tips: the
+    # head point is the drawn head circle's centre, the feet sit an ankle's height above the soles
+    # and the hands a hand's length in from the fingertips, toward the shoulders.
+    h = 170 + 1
+    shoulder = np.array([160.0, 30 + (1 - SHOULDER_HEIGHT) * h])
+    anatomy = {"head": np.array([160.0, 30 + 12])}
     for name, (x, y) in truth.items():
+        if name.startswith("foot"):
+            anatomy[name] = np.array([x, y - SOLE_TO_ANKLE * h])
+        elif name.startswith("hand"):
+            tip = np.array([x, y], dtype=float)
+            anatomy[name] = tip + HAND_LENGTH * h * (shoulder - tip) / np.linalg.norm(shoulder - tip)
+    for name, (x, y) in anatomy.items():
         fx, fy, reliability = found[name][0]
         assert np.hypot(fx - x, fy - y) <= 8, name
         assert 0.0 < reliability <= found["torso"][0][2]  # scaled by the blob's quality
@@ -114,15 +129,19 @@ def test_camera_motion_is_recovered_from_a_shifted_frame():
     np.testing.assert_allclose(homography[:2, :2], np.eye(2), atol=0.01)
 
 
-@pytest.mark.parametrize("shake", [0, 4])
-def test_a_walking_figure_is_tracked_with_parts_on_it(shake):
+@pytest.mark.parametrize(("shake", "stabilised"), [(0, False), (4, False), (4, True)])
+def test_a_walking_figure_is_tracked_with_parts_on_it(shake, stabilised):
     rng = np.random.default_rng(1)
     scene = textured_background(rng, 300, 420)
-    hints = SilhouetteHints(SilhouetteHints.Params(warmup=5), Context(node_id="sil"))
+    hints = SilhouetteHints(
+        SilhouetteHints.Params(warmup=5, stabilised=stabilised), Context(node_id="sil")
+    )
     tracker = TrackHints(TrackHints.Params(min_hits=2), Context(node_id="track"))
     errors, ids = [], set()
+    first = None
     for t in range(40):
         dx, dy = rng.integers(-shake, shake + 1, 2) if shake else (0, 0)
+        first = (dx, dy) if first is None else first
         frame = scene[30 + dy : 270 + dy, 50 + dx : 370 + dx].copy()
         if t >= 8:  # the person walks in after the background has been seen
             truth = draw_figure(frame, 60 + 4 * t, 30, (40, 40, 200))
@@ -131,10 +150,11 @@ def test_a_walking_figure_is_tracked_with_parts_on_it(shake):
             assert len(out.people) == 1
             ids.add(out.people[0].id)
             parts = {part.name: part for part in out.people[0].parts}
-            for name in ("head", "foot_l", "foot_r"):
-                errors.append(
-                    np.hypot(parts[name].x - truth[name][0], parts[name].y - truth[name][1])
-                )
+            # Stabilised hints are in the first frame's pixels, where the shake is undone.
+            ox, oy = (dx - first[0], dy - first[1]) if stabilised else (0, 0)
+            for name, drop in (("head", 12), ("foot_l", -SOLE_TO_ANKLE * 171), ("foot_r", -SOLE_TO_ANKLE * 171)):
+                x, y = truth[name][0] + ox, truth[name][1] + oy + drop
+                errors.append(np.hypot(parts[name].x - x, parts[name].y - y))
     assert ids == {0}
     assert np.median(errors) < 6
 

@@ -93,3 +93,12 @@ def test_track_node_relabels_people_with_hypothesis_ids():
         assert by_id[0].parts[0].x == walkers(t)[0, 0]
         assert by_id[1].parts[0].x == walkers(t)[1, 0]
         assert by_id[2].parts[0].name == "foot_l"
+
+
+def test_association_gate_refuses_a_fragment_of_the_tracked_body():
+    track = np.array([[100.0, 100.0, 20.0, 60.0]])
+    whole, legs = [101.0, 100.0, 20.0, 60.0], [100.0, 130.0, 20.0, 30.0]
+    _, feasible = association_cost(track, np.array([whole, legs]), max_distance=1.0, max_scale=1.5)
+    assert feasible.tolist() == [[True, False]]
+    _, ungated = association_cost(track, np.array([whole, legs]), max_distance=1.0)
+    assert ungated.tolist() == [[True, True]]

@@ -128,3 +128,5 @@ def test_video_pipeline_tracks_and_labels_real_pedestrians(tmp_path):
     share = frames.count("walk") / len(frames)
     print(f"walk share of tracked frames: {share:.2f} over {len(labels)} tracks, {len(frames)} frames")
     assert set(frames) <= {"stand", "walk", "run"}
+    # Pedestrians walk. Measured: 0.59 of 280 tracked frames (150 frames: 0.59 of 1014).
+    assert share > 0.5
