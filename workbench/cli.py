@@ -59,6 +59,28 @@ def native_banners_discarded() -> Iterator[None]:
         os.close(saved)
 
 
+@contextlib.contextmanager
+def native_stdout_to_stderr() -> Iterator[None]:
+    """Send what compiled libraries print on file descriptor 1 to stderr while nodes run.
+
+    Some print on connect (pybullet's ``argv[0]=``); stdout then carries only the command's own
+    output, so ``--json`` stays parseable.
+    """
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real stdout (embedded use): nothing to protect
+        yield
+        return
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _progress(total: int | None, label: str) -> Any:
     if not sys.stderr.isatty():
         return None
@@ -100,7 +122,8 @@ def cmd_run(args: argparse.Namespace, registry: Registry) -> int:
 
     executor.on_frame = on_frame
     try:
-        result = executor.run()[0]
+        with native_stdout_to_stderr():
+            result = executor.run()[0]
     finally:
         if bar:
             bar.close()
@@ -234,10 +257,11 @@ def cmd_ab(args: argparse.Namespace, registry: Registry) -> int:
     from workbench.ab import run_variants
 
     out_dir = Path(args.out or (Path(args.report) / "runs" if args.report else "ab-runs"))
-    variants, results = run_variants(
-        args.specs, inputs=args.input, out_dir=out_dir, overrides=args.set,
-        max_frames=args.frames, registry=registry, on_warning=_warn,
-    )
+    with native_stdout_to_stderr():
+        variants, results = run_variants(
+            args.specs, inputs=args.input, out_dir=out_dir, overrides=args.set,
+            max_frames=args.frames, registry=registry, on_warning=_warn,
+        )
     for result in results:
         _print_summary(result, out=sys.stderr if args.json else sys.stdout)
     if any(r.interrupted for r in results):
