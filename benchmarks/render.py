@@ -16,9 +16,16 @@ import cv2
 
 from plugins.dataset import render_clip, render_to_directory
 from plugins.mocap import load_clip
+from workbench.cli import native_stdout_to_stderr
 
 
 def main() -> None:
+    with native_stdout_to_stderr():  # pybullet prints on connect; stdout carries only the JSON
+        result = measure()
+    print(json.dumps(result))
+
+
+def measure() -> dict:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--clip", default="walk")
@@ -52,7 +59,7 @@ def main() -> None:
         decode_seconds = time.perf_counter() - start
         capture.release()
 
-    print(json.dumps({
+    return {
         "benchmark": "render",
         "clip": args.clip,
         "size": list(size),
@@ -64,7 +71,7 @@ def main() -> None:
         "decoded_frames": decoded,
         "load_average": round(os.getloadavg()[0], 2),
         "target_render_fps": 50,
-    }))
+    }
 
 
 if __name__ == "__main__":
