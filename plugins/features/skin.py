@@ -1,7 +1,12 @@
 """Skin colour (Gao & Shi, paper 000, §4.1.1): a colour model fitted to the face, scoring every pixel.
 
-Two models, A/B-able through ``features.skin``'s ``model`` param:
+Three models, A/B-able through ``features.skin``'s ``model`` param:
 
+- ``gaussian_polar`` (default): a 2D Gaussian over the chroma in polar form, the hue angle
+  atan2(Cb − 128, Cr − 128) and the log saturation log(|(Cr − 128, Cb − 128)| / Y). Skin of every
+  tone lies on a narrow band of hue; its saturation is what shading, gamma and video coding bend
+  (on the dark skin of tfjs-models' pose_1 the chroma/luma ratio of a lit hand is 0.6× the face's),
+  and on a log scale that is under one standard deviation of the model rather than nearly three.
 - ``gaussian_crcb``: a 2D Gaussian over the chroma (Cr, Cb) of YCrCb divided by the luma Y; the
   likelihood of a pixel is exp(−½ d²), d its Mahalanobis distance to the face's mean. Under
   multiplicative shading Cr − 128 and Cb − 128 scale with Y, so the ratio lets a shaded hand score
@@ -10,7 +15,8 @@ Two models, A/B-able through ``features.skin``'s ``model`` param:
   (Swain & Ballard's colour indexing); hue is invariant to multiplicative shading, which suits the
   rendered figures whose skin is one albedo under Lambertian light.
 
-Until a face has been seen, a generic skin prior (the Cr/Cb box of Chai & Ngan 1999) stands in.
+Until a face has been seen, a generic skin prior stands in (for the Cartesian models, the Cr/Cb box
+of Chai & Ngan 1999).
 """
 
 from __future__ import annotations
@@ -38,6 +44,25 @@ face-fitted model replaces it as soon as a face is seen."""
 HS_BINS = (30, 32)
 """Hue bins over OpenCV's 0–180 hue and saturation bins over 0–256 of the H–S histogram."""
 
+MIN_CHROMA = 3.0
+"""Least chroma magnitude |(Cr − 128, Cb − 128)| at which the polar model reads a hue: below it the
+8-bit quantisation of Cr and Cb turns the hue by more than ±10°, so greys and near-blacks have none."""
+
+NO_HUE = -100.0
+"""The log saturation given to pixels without a reliable hue: every polar Gaussian scores it 0."""
+
+PRIOR_POLAR_MEAN = np.array([np.radians(-30.0), -1.4])
+PRIOR_POLAR_COVARIANCE = np.diag([np.radians(14.0) ** 2, 0.9**2])
+"""Generic skin in (hue rad, log saturation): hue −30° ± 14° and saturation e^(−1.4 ± 0.9) span the
+light forearm of tfjs-models' asl_hand (−18°, 0.10), the renderer's skin (−41°, 0.24) and the dark
+skin of pose_1 (−26°, 0.6–0.9)."""
+
+MIN_POLAR_VARIANCE = np.array([0.04, 0.4])
+"""Floor of the polar Gaussian's hue (rad²) and log-saturation variances, σ ≥ 11° and ×/÷ 1.9: the
+face shows less of the body's skin than the hands do (palms and knuckles are pinker, raised hands
+lit brighter than a face in shadow), and a small or misplaced face box (a skin-head guess on a
+forearm) would otherwise give a model that breaks the hand into fragments."""
+
 MIN_CHROMA_VARIANCE = 4.0
 """Floor of each normalised-chroma variance: a flat-shaded face would otherwise give a degenerate
 Gaussian that rejects the hands' slight chroma shift."""
@@ -53,7 +78,7 @@ def normalised_chroma(image: np.ndarray, min_luma: float) -> tuple[np.ndarray, n
 
 @dataclass(frozen=True)
 class CrCbGaussian:
-    """A Gaussian skin model over (Cr, Cb)."""
+    """A Gaussian skin model over a chroma pair: normalised (Cr, Cb), or (hue, log saturation)."""
 
     mean: np.ndarray
     covariance: np.ndarray
@@ -70,6 +95,40 @@ class CrCbGaussian:
         )
 
 
+def polar_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lookup tables of the polar chroma, indexed by ``Cr · 256 + Cb`` and by ``Y``.
+
+    Returns the hue angle (rad, in (−π, π]) and the log chroma magnitude of every (Cr, Cb) byte pair
+    (65536 float32 each; NO_HUE below MIN_CHROMA), and log Y for every luma byte (256 float32).
+    Per-pixel trigonometry and logarithms (``cv2.cartToPolar``, ``np.log``) cost ~3× the gathers.
+    """
+    cr, cb = np.meshgrid(np.arange(256.0) - 128, np.arange(256.0) - 128, indexing="ij")
+    magnitude = np.hypot(cr, cb)
+    hue = np.arctan2(cb, cr).astype(np.float32).reshape(-1)
+    log_chroma = np.where(magnitude >= MIN_CHROMA, np.log(np.maximum(magnitude, 1.0)), NO_HUE)
+    log_luma = np.log(np.maximum(np.arange(256.0), 1.0))
+    return hue, log_chroma.astype(np.float32).reshape(-1), log_luma.astype(np.float32)
+
+
+HUE_TABLE, LOG_CHROMA_TABLE, LOG_LUMA_TABLE = polar_tables()
+
+
+def polar_chroma(image: np.ndarray, min_luma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel of a BGR image the hue angle and log saturation log(|(Cr − 128, Cb − 128)| / Y).
+
+    Both H×W float32. Pixels darker than ``min_luma`` or with chroma below MIN_CHROMA have no
+    reliable hue: their log saturation is within log 256 of NO_HUE, far below NO_HUE / 2.
+    """
+    luma, cr, cb = cv2.split(cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb))
+    index = cr.astype(np.intp)
+    index <<= 8
+    index |= cb
+    log_luma = np.where(np.arange(256) >= min_luma, LOG_LUMA_TABLE, -NO_HUE).astype(np.float32)
+    log_saturation = LOG_CHROMA_TABLE.take(index)
+    log_saturation -= cv2.LUT(luma, log_luma)
+    return HUE_TABLE.take(index), log_saturation
+
+
 def face_skin_mask(shape: tuple[int, int], box: tuple[float, float, float, float]) -> np.ndarray:
     """The pixels of a face box most likely to be skin: an ellipse over the cheeks, nose and mouth.
 
@@ -84,27 +143,73 @@ def face_skin_mask(shape: tuple[int, int], box: tuple[float, float, float, float
     return mask
 
 
-def fit_crcb_gaussian(image: np.ndarray, mask: np.ndarray, min_luma: float = 30.0) -> CrCbGaussian | None:
-    """Fit the chroma Gaussian to the masked pixels of a BGR image, rejecting chroma outliers.
+def robust_gaussian(samples: np.ndarray, min_variance: np.ndarray | float) -> CrCbGaussian | None:
+    """A 2D Gaussian fitted to N×2 samples, refitted twice on those within 2.5 σ (eyes, lips, hair).
 
-    Pixels darker than ``min_luma`` (eyes, nostrils, shadow) carry no reliable chroma and are left
-    out; the fit is then repeated on the pixels within 2.5 σ of the first fit (eyes, lips, hair
-    strands). Returns None with fewer than 8 usable pixels.
+    ``min_variance`` is added to the covariance's diagonal. Returns None with fewer than 8 samples.
     """
-    all_chroma, luma = normalised_chroma(image, min_luma)
-    chosen = (mask.reshape(-1) > 0) & (luma.reshape(-1) >= min_luma)
-    chroma = all_chroma.reshape(-1, 2)[chosen].astype(np.float64)
+    chroma = samples.astype(np.float64)
     if len(chroma) < 8:
         return None
+    floor = np.diag(np.broadcast_to(np.asarray(min_variance, np.float64), (2,)))
+
+    def moments(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        mean = x.mean(axis=0)
+        centred = x - mean
+        return mean, centred, centred.T @ centred / (len(x) - 1) + floor
+
+    mean, centred, covariance = moments(chroma)
     for _ in range(2):
-        mean = chroma.mean(axis=0)
-        covariance = np.cov(chroma, rowvar=False) + np.eye(2) * MIN_CHROMA_VARIANCE
-        d2 = np.einsum("ni,ij,nj->n", chroma - mean, np.linalg.inv(covariance), chroma - mean)
-        inliers = chroma[d2 < 2.5**2]
+        inliers = chroma[((centred @ np.linalg.inv(covariance)) * centred).sum(axis=1) < 2.5**2]
         if len(inliers) < 8:
             break
         chroma = inliers
-    return CrCbGaussian(chroma.mean(axis=0), np.cov(chroma, rowvar=False) + np.eye(2) * MIN_CHROMA_VARIANCE)
+        mean, centred, covariance = moments(chroma)
+    return CrCbGaussian(mean, covariance)
+
+
+def fit_crcb_gaussian(image: np.ndarray, mask: np.ndarray, min_luma: float = 30.0) -> CrCbGaussian | None:
+    """Fit the normalised-chroma Gaussian to the masked pixels of a BGR image, robustly.
+
+    Pixels darker than ``min_luma`` (eyes, nostrils, shadow) carry no reliable chroma and are left
+    out. Returns None with fewer than 8 usable pixels.
+    """
+    all_chroma, luma = normalised_chroma(image, min_luma)
+    chosen = (mask.reshape(-1) > 0) & (luma.reshape(-1) >= min_luma)
+    return robust_gaussian(all_chroma.reshape(-1, 2)[chosen], MIN_CHROMA_VARIANCE)
+
+
+def fit_polar_gaussian(image: np.ndarray, mask: np.ndarray, min_luma: float = 10.0) -> CrCbGaussian | None:
+    """Fit the (hue, log saturation) Gaussian to the masked pixels of a BGR image that have a hue.
+
+    Variances are floored at MIN_POLAR_VARIANCE. Returns None with fewer than 8 usable pixels.
+    """
+    hue, log_saturation = polar_chroma(image, min_luma)
+    chosen = (mask > 0) & (log_saturation > 0.5 * NO_HUE)
+    return robust_gaussian(np.stack([hue[chosen], log_saturation[chosen]], axis=-1), MIN_POLAR_VARIANCE)
+
+
+def polar_likelihood(image: np.ndarray, model: CrCbGaussian, min_luma: float = 10.0) -> np.ndarray:
+    """Per-pixel skin likelihood exp(−½ d²) under the (hue, log saturation) Gaussian (H×W float32).
+
+    The hue difference is not wrapped: skin hues lie near −0.5 rad, so a difference beyond π (which
+    wrapping would shorten) belongs to a colour far from skin either way. Pixels without a hue get
+    their NO_HUE log saturation, so score 0.
+    """
+    hue, log_saturation = polar_chroma(image, min_luma)
+    hue -= np.float32(model.mean[0])
+    log_saturation -= np.float32(model.mean[1])
+    # d² = |W (dh, ds)|² with W the upper Cholesky factor of the precision; in place, as this runs
+    # over every pixel of every frame.
+    w = np.linalg.cholesky(model.precision).T.astype(np.float32)
+    d = hue * w[0, 0]
+    d += log_saturation * w[0, 1]
+    log_saturation *= w[1, 1]
+    d *= d
+    log_saturation *= log_saturation
+    d += log_saturation
+    d *= np.float32(-0.5)
+    return np.exp(d, out=d)
 
 
 def crcb_likelihood(image: np.ndarray, model: CrCbGaussian, min_luma: float = 30.0) -> np.ndarray:
@@ -186,7 +291,14 @@ def skin_blobs(
     if exclude_box is not None:
         x, y, w, h = (int(round(v)) for v in exclude_box)
         skin[max(0, y) : max(0, y + h), max(0, x) : max(0, x + w)] = 0
-    count, labels, stats, centroids = cv2.connectedComponentsWithStats(skin, connectivity=8)
+    # Label only the bounding box of the skin pixels: over a whole frame the statistics pass of the
+    # labelling costs ~0.5 ms, mostly in rows without skin.
+    x0, y0, width, height = cv2.boundingRect(skin)
+    if width == 0 or height == 0:
+        return []
+    count, labels, stats, centroids = cv2.connectedComponentsWithStats(
+        skin[y0 : y0 + height, x0 : x0 + width], connectivity=8
+    )
     keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area) + 1
     if len(keep) == 0:
         return []
@@ -194,12 +306,12 @@ def skin_blobs(
     ids = labels[ys, xs]
     area = np.bincount(ids, minlength=count).astype(np.float64)
     safe = np.maximum(area, 1)
-    mx, my = centroids[:, 0], centroids[:, 1]
-    dx, dy = xs - mx[ids], ys - my[ids]
+    dx, dy = xs - centroids[ids, 0], ys - centroids[ids, 1]
+    mx, my = centroids[:, 0] + x0, centroids[:, 1] + y0
     sxx = np.bincount(ids, dx * dx, count) / safe
     syy = np.bincount(ids, dy * dy, count) / safe
     sxy = np.bincount(ids, dx * dy, count) / safe
-    mean_score = np.bincount(ids, likelihood[ys, xs], count) / safe
+    mean_score = np.bincount(ids, likelihood[ys + y0, xs + x0], count) / safe
     # Larger eigenvalue and its eigenvector of [[sxx, sxy], [sxy, syy]], in closed form.
     half_trace = 0.5 * (sxx + syy)
     spread = np.sqrt(np.maximum(half_trace**2 - (sxx * syy - sxy**2), 0.0))
@@ -210,7 +322,7 @@ def skin_blobs(
     blobs = [
         SkinBlob(
             x=float(mx[i]), y=float(my[i]), area=float(area[i]),
-            box=tuple(float(v) for v in stats[i, :4]),  # type: ignore[arg-type]
+            box=(float(stats[i, 0] + x0), float(stats[i, 1] + y0), float(stats[i, 2]), float(stats[i, 3])),
             ends=((float(mx[i] - ex[i]), float(my[i] - ey[i])), (float(mx[i] + ex[i]), float(my[i] + ey[i]))),
             score=float(mean_score[i]),
         )
@@ -221,14 +333,16 @@ def skin_blobs(
 
 class SkinParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    model: Literal["gaussian_crcb", "histogram_hs"] = Field(
-        "gaussian_crcb", description="colour model fitted to the face (see the module docstring)"
+    model: Literal["gaussian_polar", "gaussian_crcb", "histogram_hs"] = Field(
+        "gaussian_polar", description="colour model fitted to the face (see the module docstring)"
     )
     adapt_rate: float = Field(0.3, ge=0.0, le=1.0, description="how far each detected face moves the model")
     threshold: float = Field(0.15, ge=0.0, le=1.0, description="likelihood at which a pixel is skin")
     min_area: float = Field(4.0, ge=1.0, description="least blob area, pixels")
     min_area_of_face: float = Field(0.04, ge=0.0, description="least blob area as a share of the face's")
-    min_luma: float = Field(30.0, ge=0.0, description="darker pixels are never skin")
+    min_luma: float = Field(
+        10.0, ge=0.0, description="darker pixels are never skin (pose_1's hands hang at Y ≈ 10–15)"
+    )
     face_margin: float = Field(0.1, ge=0.0, description="face box grown by this share before exclusion")
 
 
@@ -247,6 +361,7 @@ class Skin(Node):
 
     def __init__(self, params: SkinParams, context: Context) -> None:
         super().__init__(params, context)
+        self.polar = CrCbGaussian(PRIOR_POLAR_MEAN, PRIOR_POLAR_COVARIANCE)
         self.gaussian = CrCbGaussian(PRIOR_CRCB_MEAN, PRIOR_CRCB_COVARIANCE)
         self.histogram = prior_hs_histogram()
         self.fitted = False
@@ -263,7 +378,11 @@ class Skin(Node):
             return
         patch = np.ascontiguousarray(image[y0:y1, x0:x1])
         mask = face_skin_mask(patch.shape[:2], (box[0] - x0, box[1] - y0, box[2], box[3]))
-        if p.model == "gaussian_crcb":
+        if p.model == "gaussian_polar":
+            fitted = fit_polar_gaussian(patch, mask, p.min_luma)
+            if fitted is not None:
+                self.polar, self.fitted = self.polar.blend(fitted, rate), True
+        elif p.model == "gaussian_crcb":
             fitted = fit_crcb_gaussian(patch, mask, p.min_luma)
             if fitted is not None:
                 self.gaussian, self.fitted = self.gaussian.blend(fitted, rate), True
@@ -278,7 +397,9 @@ class Skin(Node):
         face = faces.faces[0] if faces.faces else None
         if face is not None and not face.tracked:
             self._adapt(image.image, (face.x, face.y, face.w, face.h))
-        if p.model == "gaussian_crcb":
+        if p.model == "gaussian_polar":
+            likelihood = polar_likelihood(image.image, self.polar, p.min_luma)
+        elif p.model == "gaussian_crcb":
             likelihood = crcb_likelihood(image.image, self.gaussian, p.min_luma)
         else:
             likelihood = hs_likelihood(image.image, self.histogram, p.min_luma)

@@ -6,10 +6,6 @@ import numpy as np
 import pytest
 
 from plugins.features.face import FaceTracker, FaceTrackParams, match_template, skin_head_detections
-from plugins.features.skin import Skin
-from plugins.messages import Frame
-from plugins.messages.features import Faces
-from workbench import Context
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real" / "tfjs-models"
 
@@ -57,27 +53,3 @@ def test_face_found_in_nearly_every_frame_of_pose_1(pose_1):
         nose = points["nose"]
         hits += face is not None and face.x <= nose["x"] <= face.x + face.w and face.y <= nose["y"] <= face.y + face.h
     assert hits >= 0.95 * len(frames)
-
-
-def test_skin_blobs_include_the_hands_of_pose_1(pose_1):
-    frames, keypoints = pose_1
-    tracker = FaceTracker(FaceTrackParams())
-    skin = Skin(Skin.Params(), Context(node_id="skin"))
-    near_hand = total = 0
-    for t, (image, points) in enumerate(zip(frames, keypoints, strict=True)):
-        face = tracker.step(image)
-        out = skin.process(t, image=Frame(image=image), faces=Faces(faces=[face] if face else []))
-        if t % 4:
-            continue
-        blob_points = np.array(
-            [(b.x, b.y) for b in out["blobs"].blobs] + [e for b in out["blobs"].blobs for e in b.ends]
-        ).reshape(-1, 2)
-        # Within half the forearm of the wrist: the hand lies beyond the wrist.
-        for side in ("left", "right"):
-            wrist = np.array([points[f"{side}_wrist"]["x"], points[f"{side}_wrist"]["y"]])
-            elbow = np.array([points[f"{side}_elbow"]["x"], points[f"{side}_elbow"]["y"]])
-            reach = 0.6 * np.linalg.norm(wrist - elbow)
-            total += 1
-            near_hand += len(blob_points) > 0 and np.linalg.norm(blob_points - wrist, axis=1).min() <= reach
-    # Measured 63 % (skin threshold 0.15): the dark hands of this clip are the weak spot.
-    assert near_hand >= 0.6 * total

@@ -3,12 +3,17 @@ import numpy as np
 import pytest
 
 from plugins.features.skin import (
+    PRIOR_POLAR_COVARIANCE,
+    PRIOR_POLAR_MEAN,
+    CrCbGaussian,
     Skin,
     crcb_likelihood,
     face_skin_mask,
     fit_crcb_gaussian,
     fit_hs_histogram,
+    fit_polar_gaussian,
     hs_likelihood,
+    polar_likelihood,
     skin_blobs,
 )
 from plugins.messages import Frame
@@ -28,11 +33,13 @@ def scene() -> tuple[np.ndarray, tuple[float, float, float, float]]:
     return image, face_box
 
 
-@pytest.mark.parametrize("model", ["gaussian_crcb", "histogram_hs"])
+@pytest.mark.parametrize("model", ["gaussian_polar", "gaussian_crcb", "histogram_hs"])
 def test_model_fitted_to_the_face_finds_the_hand_disc_and_nothing_else(model):
     image, box = scene()
     mask = face_skin_mask(image.shape[:2], box)
-    if model == "gaussian_crcb":
+    if model == "gaussian_polar":
+        likelihood = polar_likelihood(image, fit_polar_gaussian(image, mask))
+    elif model == "gaussian_crcb":
         likelihood = crcb_likelihood(image, fit_crcb_gaussian(image, mask))
     else:
         likelihood = hs_likelihood(image, fit_hs_histogram(image, mask))
@@ -51,6 +58,40 @@ def test_elongated_blob_ends_lie_at_the_rod_ends():
     ends = sorted(blob.ends)
     assert ends[0][0] == pytest.approx(10, abs=1.5) and ends[1][0] == pytest.approx(60, abs=1.5)
     assert ends[0][1] == pytest.approx(25, abs=0.5)
+    assert blob.box == (8, 23, 55, 5)
+
+
+def bgr(ycrcb: tuple[int, int, int]) -> tuple[int, int, int]:
+    return tuple(int(v) for v in cv2.cvtColor(np.uint8([[ycrcb]]), cv2.COLOR_YCrCb2BGR)[0, 0])
+
+
+def test_polar_model_of_a_dark_face_finds_shaded_and_lit_hands():
+    # YCrCb of tfjs-models' pose_1: the face in shadow, a hand hanging in deeper shade, a raised hand
+    # lit brighter than the face and only 0.6× as saturated, the black trousers, the grey jacket.
+    face, hanging, raised = (35, 156, 115), (13, 138, 124), (65, 158, 111)
+    trousers, jacket = (14, 129, 128), (90, 127, 131)
+    image = np.full((60, 100, 3), bgr(jacket), np.uint8)
+    image[10:40, 10:40] = bgr(face)
+    image[10:20, 50:60], image[30:40, 50:60], image[45:55, 50:60] = bgr(hanging), bgr(raised), bgr(trousers)
+    model = fit_polar_gaussian(image, face_skin_mask(image.shape[:2], (10, 10, 30, 30)))
+    likelihood = polar_likelihood(image, model)
+    assert likelihood[25, 25] > 0.9
+    assert likelihood[15, 55] > 0.3 and likelihood[35, 55] > 0.3
+    assert likelihood[50, 55] < 0.01 and likelihood[5, 80] < 0.01
+
+
+def test_polar_prior_scores_light_rendered_and_dark_skin():
+    prior = CrCbGaussian(PRIOR_POLAR_MEAN, PRIOR_POLAR_COVARIANCE)
+    # asl_hand's forearm, the renderer's skin, pose_1's raised hand; a blue wall and a beige floor.
+    skins = [(195, 147, 122), bgr_to_ycrcb((128, 163, 222)), (65, 158, 111)]
+    others = [(195, 107, 146), (190, 130, 124)]
+    image = np.uint8([[bgr(c) for c in skins + others]])
+    likelihood = polar_likelihood(image, prior)[0]
+    assert (likelihood[: len(skins)] > 0.3).all() and (likelihood[len(skins) :] < 0.05).all()
+
+
+def bgr_to_ycrcb(colour: tuple[int, int, int]) -> tuple[int, int, int]:
+    return tuple(int(v) for v in cv2.cvtColor(np.uint8([[colour]]), cv2.COLOR_BGR2YCrCb)[0, 0])
 
 
 def test_node_adapts_to_the_face_and_excludes_it_from_blobs():
