@@ -4,23 +4,37 @@
   9…88 candidates per node), sequential and flooding schedules: time per run, iterations to a
   largest message change below 1e-4 over random windows, and how many nodes' most believed state
   ten iterations already give.
+- ``views_together``: one window under three views' tables (same graph and state sets), three
+  separate sequential runs against one ``belief_propagation_many`` run.
 - ``single_frame``: the tree-shaped single-frame model (two elbow–wrist chains), our exact tree
-  schedule against pgmpy's exact ``BeliefPropagation`` on the same factors (models built before
-  timing): time, ratio, agreement; with detected-size and uniform-grid-size state sets.
+  schedule against pgmpy's exact ``BeliefPropagation`` on the same factors: time, ratio,
+  agreement; with detected-size and uniform-grid-size state sets. Model building is untimed for
+  both (our network; pgmpy's model and its junction tree, rebuilt untimed before every repeat so
+  that each timed ``query`` calibrates from scratch).
+- ``rendered_clips``: iterations of the sequential schedule on the 28-node windows of
+  ``pipelines/upper_body_multiframe.yaml`` over clips rendered by ``workbench dataset render``
+  (front view, 320×240, upper framing), read from the run's recorded ``motion.Beliefs``.
 
-Run: ``.venv/bin/python benchmarks/bp.py [--repeats N]``.
+Run: ``.venv/bin/python benchmarks/bp.py [--repeats N] [--clips punch,dance_b,dance_a]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 
-from plugins.inference.bp import PairwiseMarkovNetwork, belief_propagation
+from plugins.inference.bp import PairwiseMarkovNetwork, belief_propagation, belief_propagation_many
+
+PIPELINE = Path(__file__).resolve().parent.parent / "pipelines/upper_body_multiframe.yaml"
 
 JOINTS = ("elbow_l", "elbow_r", "wrist_l", "wrist_r")
 LIMBS = ((0, 2), (1, 3))  # elbow_l–wrist_l, elbow_r–wrist_r
@@ -63,11 +77,14 @@ def single_frame(window: PairwiseMarkovNetwork) -> PairwiseMarkovNetwork:
     return PairwiseMarkovNetwork(window.log_unary[:4], window.edges[:2], window.log_pairwise[:2])
 
 
-def timed(function, repeats: int) -> tuple[float, object]:
+def timed(function, repeats: int, setup=None) -> tuple[float, object]:
+    """Median wall time (ms) of ``function(prepared)``, ``prepared = setup()`` made untimed for
+    every repeat (so a solver that caches its answer is timed from scratch each time)."""
     times, result = [], None
     for _ in range(repeats):
+        prepared = setup() if setup is not None else None
         start = time.perf_counter()
-        result = function()
+        result = function(prepared)
         times.append(time.perf_counter() - start)
     return float(np.median(times)) * 1e3, result
 
@@ -91,28 +108,70 @@ def pgmpy_chains(network: PairwiseMarkovNetwork) -> list:
     return models
 
 
-def pgmpy_marginals(models: list, n_nodes: int) -> list[np.ndarray]:
-    """Exact marginals by pgmpy's ``BeliefPropagation`` (its calibration is the timed part)."""
+def pgmpy_engines(models: list) -> list:
+    """pgmpy's ``BeliefPropagation`` per chain, junction trees built (model building, untimed)."""
     from pgmpy.inference import BeliefPropagation
 
+    return [((i, j), BeliefPropagation(model)) for (i, j), model in models]
+
+
+def pgmpy_marginals(engines: list, n_nodes: int) -> list[np.ndarray]:
+    """Exact marginals by pgmpy: ``query`` calibrates the junction tree and reads the marginals
+    (the timed part, like our whole two-pass run)."""
     marginals: list[np.ndarray] = [np.empty(0)] * n_nodes
-    for (i, j), model in models:
-        result = BeliefPropagation(model).query([f"n{i}", f"n{j}"], joint=False, show_progress=False)
+    for (i, j), engine in engines:
+        result = engine.query([f"n{i}", f"n{j}"], joint=False, show_progress=False)
         marginals[i], marginals[j] = result[f"n{i}"].values, result[f"n{j}"].values
     return marginals
+
+
+def other_views(window: PairwiseMarkovNetwork, rng: np.random.Generator, count: int = 2) -> list:
+    """The window under other views' priors: same graph and candidates, perturbed terms."""
+    return [
+        PairwiseMarkovNetwork([u + rng.normal(0, 0.5, len(u)) for u in window.log_unary], window.edges,
+                              [t + rng.normal(0, 0.5, t.shape) for t in window.log_pairwise])
+        for _ in range(count)
+    ]
+
+
+def clip_iterations(clip: str, frames: int, folder: Path) -> dict:
+    """BP iterations per frame of the multi-frame pipeline on a rendered clip (its recording)."""
+    from workbench.pipeline import run_pipeline
+    from workbench.recording import Recording, default_types
+
+    out = folder / clip
+    workbench = Path(sys.executable).with_name("workbench")
+    subprocess.run([str(workbench), "dataset", "render", "--clip", clip, "--view", "front",
+                    "--frames", str(frames), "--size", "320x240", "--framing", "upper",
+                    "--out", str(out)], check=True, capture_output=True)
+    record = folder / f"{clip}.mcap"
+    run_pipeline(PIPELINE, inputs=[str(out)], record=record)
+    with Recording(record, types=default_types()) as recording:
+        beliefs = [m for _, _, m in recording.messages(["/pose/beliefs"]) if m.joints]
+    counts = [b.iterations for b in beliefs]
+    return {
+        "windows": len(counts),
+        "mean": round(float(np.mean(counts)), 2) if counts else None,
+        "max": max(counts, default=None),
+        "within_10": round(sum(c <= 10 for c in counts) / len(counts), 3) if counts else None,
+        "converged": round(sum(b.converged for b in beliefs) / len(beliefs), 3) if beliefs else None,
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--windows", type=int, default=10, help="random windows for iteration counts")
+    parser.add_argument("--clips", default="punch,dance_b,dance_a",
+                        help="rendered clips for iteration counts (comma-separated; empty: none)")
+    parser.add_argument("--frames", type=int, default=60, help="frames per rendered clip")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     window = arm_window(rng)
     report: dict[str, object] = {"nodes": window.n_nodes, "edges": len(window.edges),
                                  "states": [min(window.sizes), max(window.sizes)]}
     for schedule in ("sequential", "flooding"):
-        ms, result = timed(lambda s=schedule: belief_propagation(window, schedule=s, tolerance=1e-4),
+        ms, result = timed(lambda _, s=schedule: belief_propagation(window, schedule=s, tolerance=1e-4),
                            args.repeats)
         iterations, settled, nodes = [], 0, 0
         for seed in range(args.windows):
@@ -133,12 +192,20 @@ def main() -> None:
             "converged_within_10": sum(1 for i in done if i <= 10) / len(iterations),
             "argmax_settled_after_10": round(settled / nodes, 4),
         }
+    views = [window, *other_views(window, np.random.default_rng(2))]
+    separate_ms, _ = timed(lambda _: [belief_propagation(v, schedule="sequential", tolerance=1e-4)
+                                      for v in views], args.repeats)
+    together_ms, _ = timed(lambda _: belief_propagation_many(views, tolerance=1e-4), args.repeats)
+    report["views_together"] = {
+        "views": len(views), "separate_ms": round(separate_ms, 3), "together_ms": round(together_ms, 3),
+        "speedup": round(separate_ms / together_ms, 2),
+    }
     for label, sizes in (("single_frame", DETECTED), ("single_frame_uniform_grid", UNIFORM)):
         frame = single_frame(arm_window(np.random.default_rng(1), frames=1, sizes=sizes))
-        ours_ms, ours = timed(lambda f=frame: belief_propagation(f, schedule="tree"), args.repeats)
+        ours_ms, ours = timed(lambda _, f=frame: belief_propagation(f, schedule="tree"), args.repeats)
         models = pgmpy_chains(frame)
-        pgmpy_ms, reference = timed(lambda f=frame, m=models: pgmpy_marginals(m, f.n_nodes),
-                                    args.repeats)
+        pgmpy_ms, reference = timed(lambda engines, f=frame: pgmpy_marginals(engines, f.n_nodes),
+                                    args.repeats, setup=lambda m=models: pgmpy_engines(m))
         report[label] = {
             "states": list(frame.sizes),
             "ours_ms": round(ours_ms, 4),
@@ -147,6 +214,11 @@ def main() -> None:
             "max_abs_difference": float(max(np.max(np.abs(a - b))
                                             for a, b in zip(ours.beliefs, reference, strict=True))),
         }
+    clips = [c for c in args.clips.split(",") if c]
+    if clips:
+        with tempfile.TemporaryDirectory() as folder:
+            report["rendered_clips"] = {c: clip_iterations(c, args.frames, Path(folder)) for c in clips}
+    report["load_average"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(report, indent=2))
 
 

@@ -19,7 +19,7 @@ from plugins.inference.model import (
     infer_arms,
 )
 from plugins.inference.priors import VIEWS, ArmPriors, default_prior_paths
-from plugins.messages import Candidates, Joint2D, Mask, Person2D, Pose2D, ViewLabel
+from plugins.messages import Candidates, Joint2D, JointCandidates, Mask, Person2D, Pose2D, ViewLabel
 from plugins.messages.inference import BeliefHistory, Beliefs, JointBelief
 from workbench import Context, Input, InputError, Kind, Node, Output, Window
 
@@ -87,24 +87,55 @@ def load_view_priors(params: ArmInferenceParams) -> dict[str, ArmPriors]:
     return loaded
 
 
+IMAGE_MARGIN = 1.0
+"""Pixels beyond the image border within which a candidate is still kept (rounding of a border
+point); anything further out cannot be a visible joint."""
+
+
+def usable_candidates(
+    joint: JointCandidates, shape: tuple[int, int], margin: float = IMAGE_MARGIN
+) -> tuple[np.ndarray, np.ndarray]:
+    """A joint's candidate points (``K × 2``, float64) and scores without the unusable ones.
+
+    A candidate is dropped when its position or score is not finite (NaN, inf) or it lies more
+    than ``margin`` pixels outside the ``height × width`` image (``shape``), i.e. outside
+    ``[-margin, width + margin] × [-margin, height + margin]``: downstream, the prior grid's
+    index of a NaN is garbage and a far-off point only wastes a state.
+    """
+    points = np.asarray(joint.points, dtype=np.float64).reshape(-1, 2)
+    scores = np.asarray(joint.scores, dtype=np.float64).reshape(-1)
+    height, width = shape
+    keep = np.all(np.isfinite(points), axis=1) & np.isfinite(scores)
+    keep &= (points[:, 0] >= -margin) & (points[:, 0] <= width + margin)
+    keep &= (points[:, 1] >= -margin) & (points[:, 1] <= height + margin)
+    return points[keep], scores[keep]
+
+
 def observation_from_messages(candidates: Candidates, energy: Mask) -> FrameObservation | None:
-    """The model's view of one frame, or ``None`` when a joint the model needs has no candidate."""
-    needed = (*STATE_JOINTS, *GIRDLE_JOINTS)
-    if any(name not in candidates.joints or len(candidates.joints[name].points) == 0 for name in needed):
-        return None
+    """The model's view of one frame, or ``None`` when a joint the model needs has no candidate.
+
+    Unusable candidates (:func:`usable_candidates`) are dropped first, for every joint including
+    the girdle, so a joint left with none takes the missing-joint path.
+    """
+    shape = energy.mask.shape[:2]
+    usable = {}
+    for name in (*STATE_JOINTS, *GIRDLE_JOINTS):
+        if name not in candidates.joints:
+            return None
+        points, scores = usable_candidates(candidates.joints[name], shape)
+        if len(points) == 0:
+            return None
+        usable[name] = (points, scores)
     shoulders = {}
     for name in GIRDLE_JOINTS:
-        joint = candidates.joints[name]
+        points, scores = usable[name]
         # The best-scored girdle candidate fixes the person frame; the others compete afterwards.
-        order = np.argsort(-np.asarray(joint.scores, dtype=np.float64), kind="stable")
-        shoulders[name[-1]] = np.asarray(joint.points, dtype=np.float64)[order]
+        shoulders[name[-1]] = points[np.argsort(-scores, kind="stable")]
     if np.linalg.norm(shoulders["l"][0] - shoulders["r"][0]) < 1.0:
         return None
     return FrameObservation(
         frame=candidates.frame,
-        candidates={
-            name: np.asarray(candidates.joints[name].points, dtype=np.float64) for name in STATE_JOINTS
-        },
+        candidates={name: usable[name][0] for name in STATE_JOINTS},
         shoulders=shoulders,
         energy=MotionPixelSums.from_mask(energy.mask),
     )

@@ -7,7 +7,12 @@ import warnings
 import numpy as np
 import pytest
 
-from plugins.inference.bp import PairwiseMarkovNetwork, belief_propagation, map_configuration
+from plugins.inference.bp import (
+    PairwiseMarkovNetwork,
+    belief_propagation,
+    belief_propagation_many,
+    map_configuration,
+)
 
 
 def random_network(rng, sizes, edges, strength=1.0):
@@ -180,3 +185,32 @@ def test_sequential_and_flooding_reach_the_same_loopy_fixed_point():
     assert sequential.iterations < flooding.iterations
     for a, b in zip(flooding.beliefs, sequential.beliefs, strict=True):
         np.testing.assert_allclose(a, b, atol=1e-7)
+
+
+def test_networks_solved_together_agree_with_separate_runs():
+    sizes, edges = LOOPY[1]
+    rng = np.random.default_rng(13)
+    networks = [random_network(rng, sizes, edges, strength=0.5) for _ in range(3)]
+    together = belief_propagation_many(networks, tolerance=1e-10, record=[0, 4])
+    for network, joint in zip(networks, together, strict=True):
+        alone = belief_propagation(network, schedule="sequential", tolerance=1e-10, record=[0, 4])
+        assert joint.converged and joint.iterations >= alone.iterations
+        for a, b in zip(alone.beliefs, joint.beliefs, strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-8)
+        np.testing.assert_allclose(joint.history[4][0], alone.history[4][0])
+    other = random_network(rng, [3, 3, 2, 3, 2, 3], edges)
+    with pytest.raises(ValueError, match="same edges"):
+        belief_propagation_many([networks[0], other])
+
+
+@pytest.mark.parametrize("spread", [1.0, 400.0])
+def test_large_state_sets_take_the_per_edge_path_exactly(spread):
+    # More than 128 states per node: tables are scaled per edge instead of stacked; a spread of
+    # 400 puts entries more than 700 nats apart, which needs per-row scaling.
+    sizes, edges = [130, 140, 135], [(0, 1), (1, 2)]
+    network = random_network(np.random.default_rng(int(spread)), sizes, edges, strength=spread)
+    exact = belief_propagation(network, schedule="tree")
+    swept = belief_propagation(network, schedule="sequential", tolerance=1e-12)
+    assert swept.iterations == 2
+    for a, b in zip(exact.beliefs, swept.beliefs, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plugins.inference.nodes import MultiFrameInference, SingleFrameInference
+from plugins.inference.nodes import (
+    MultiFrameInference,
+    SingleFrameInference,
+    observation_from_messages,
+    usable_candidates,
+)
 from plugins.inference.priors import default_prior_paths
 from plugins.messages import Candidates, JointCandidates, Mask, Pose2D, ViewLabel
 from plugins.messages.inference import BeliefHistory, Beliefs
@@ -104,3 +109,48 @@ def test_default_params_load_the_shipped_tables():
         pytest.skip("the shipped prior tables are not there")
     node = SingleFrameInference(SingleFrameInference.Params(), Context(node_id="infer"))
     assert set(node.priors) == {"front", "left", "right"}
+
+
+def test_usable_candidates_drop_non_finite_and_off_image_points():
+    joint = JointCandidates(
+        points=np.array([[10, 10], [np.nan, 5], [5, np.inf], [-0.5, 240.5], [-3, 10], [10, 250],
+                         [321, 0], [50, 60]], np.float32),
+        scores=np.array([1, 1, 1, 1, 1, 1, 1, np.nan], np.float32),
+    )
+    points, scores = usable_candidates(joint, (240, 320))
+    # Within the 1-px margin stays; NaN/inf positions, a NaN score and far-off points go.
+    np.testing.assert_array_equal(points, [[10, 10], [-0.5, 240.5], [321, 0]])
+    assert points.dtype == np.float64 and len(scores) == 3
+
+
+def test_unusable_girdle_candidates_are_dropped_before_the_person_frame():
+    candidates, energy = messages(random_pose(np.random.default_rng(3)))
+    left = candidates.joints["shoulder_l"]
+    # The best-scored left shoulder is NaN: the next one must fix the person frame.
+    candidates.joints["shoulder_l"] = JointCandidates(
+        points=np.vstack([[np.nan, np.nan], left.points]).astype(np.float32),
+        scores=np.array([9.0, 1.0], np.float32),
+    )
+    observation = observation_from_messages(candidates, energy)
+    assert observation is not None
+    np.testing.assert_array_equal(observation.shoulders["l"], SHOULDERS["l"][None])
+    candidates.joints["shoulder_r"] = JointCandidates(
+        points=np.array([[1e4, -1e4]], np.float32), scores=np.ones(1, np.float32)
+    )
+    assert observation_from_messages(candidates, energy) is None
+
+
+def test_a_joint_left_without_usable_candidates_is_a_missing_joint(prior_file):
+    params = MultiFrameInference.Params(priors={"front": prior_file}, views=["front"], window=3)
+    node = MultiFrameInference(params, Context(node_id="multi"))
+    pose = random_pose(np.random.default_rng(4))
+    pairs = [messages(pose, frame=f) for f in range(3)]
+    bad = pairs[1][0].joints["wrist_r"]
+    pairs[1][0].joints["wrist_r"] = JointCandidates(
+        points=np.full_like(bad.points, np.nan), scores=bad.scores
+    )
+    out = node.process(1, candidates=[c for c, _ in pairs], energy=[e for _, e in pairs])
+    assert out["pose2d"].people == [] and out["view"].view == "other"
+    # Its neighbours still infer, from the frames that remain usable.
+    out = node.process(0, candidates=[c for c, _ in pairs[:2]], energy=[e for _, e in pairs[:2]])
+    assert out["pose2d"].people
