@@ -49,6 +49,7 @@ def _per_frame_ms(person: PersonRagdoll, rays: list[np.ndarray], frames: int) ->
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=ControlSettings().steps, help="sub-steps per frame")
     args = parser.parse_args()
     result: dict[str, object] = {}
 
@@ -72,12 +73,14 @@ def main() -> None:
 
     walk = next(c for c in clips if c.name == "walk").joints
     rays = _walk_rays(walk)
-    settings = ControlSettings()
+    settings = ControlSettings(steps=args.steps)
+    # As the nodes do: a frame's sub-steps span the frame, whatever their number.
+    timestep = 1.0 / (settings.fps * settings.steps)
     pelvis = walk[0, JOINTS.index("pelvis")] * np.array([1.0, -1.0, -1.0]) + np.array([0.0, 1.0, 5.0])
-    bullet = PybulletRagdoll(1.75, facing_camera(pelvis, UP))
+    bullet = PybulletRagdoll(1.75, facing_camera(pelvis, UP), timestep=timestep)
     result["pybullet_ms_per_person_frame"] = _per_frame_ms(PersonRagdoll(bullet, UP, settings, db), rays, args.frames)
     bullet.close()
-    planar = PymunkRagdoll(1.75, pelvis)
+    planar = PymunkRagdoll(1.75, pelvis, timestep=timestep)
     result["pymunk_ms_per_person_frame"] = _per_frame_ms(PersonRagdoll(planar, UP, settings, db), rays, args.frames)
     planar.close()
     result["steps_per_frame"] = settings.steps

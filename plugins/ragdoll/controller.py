@@ -15,7 +15,6 @@ from plugins.ragdoll.database import Match, MotionDatabase
 from plugins.ragdoll.descriptor import (
     heading_frame,
     hip_centre,
-    hip_pelvis,
     pose_descriptor,
     temporal_descriptor,
     travel_speed,
@@ -25,7 +24,6 @@ from plugins.ragdoll.rays import (
     SLOTS,
     bundle_fit,
     choose_rays,
-    nearest_point_on_ray,
     ray_scores,
     travel_turn,
 )
@@ -35,7 +33,7 @@ from plugins.ragdoll.rays import (
 class ControlSettings:
     """Gains are accelerations per metre of error (1/s²), so the response is mass-independent."""
 
-    steps: int = 8
+    steps: int = 6  # sub-steps per frame: 8 gave the same accuracy (notes/paper001.md, round 4)
     ray_gain: float = 900.0
     prediction_gain: float = 300.0
     ray_sigma: float = 0.35
@@ -65,6 +63,24 @@ def _slot_matrices(masses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
         else:
             centre_w[s, bodies] = share[s, bodies]
     return centre_w, joint_w, share
+
+
+def point_force_matrix(masses: np.ndarray, gain: float) -> np.ndarray:
+    """``K`` (17×15): how the internal point forces of :meth:`PersonRagdoll.step` depend on the joints.
+
+    The pull on body ``b`` is ``gain · m_b · (hips + offset_b − centre_b)`` with the pelvis at the
+    hips (:func:`hip_pelvis`), and :func:`internal_forces` removes its sum: all linear in the
+    joints, so one matrix replaces the per-sub-step copies, averages and sums.
+    """
+    m = np.asarray(masses, dtype=np.float64)
+    pelvis = JOINT_INDEX["pelvis"]
+    hips = np.zeros(len(JOINT_INDEX))
+    hips[[JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]]] = 0.5
+    to_hipped = np.eye(len(JOINT_INDEX))
+    to_hipped[pelvis] = hips
+    relative = np.outer(np.ones(len(m)), hips) - CENTRE_WEIGHTS @ to_hipped
+    remove_net = np.eye(len(m)) - np.outer(m / m.sum(), np.ones(len(m)))
+    return remove_net @ ((gain * m)[:, None] * relative)
 
 
 def align_prediction(canonical: np.ndarray, joints: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -121,6 +137,7 @@ class PersonRagdoll:
         self._travel: deque[np.ndarray] = deque(maxlen=speed_frames + 1)
         self._centre_w, self._joint_w, self._share = _slot_matrices(ragdoll.masses)
         self._slot_mass = self._share.astype(bool) @ ragdoll.masses
+        self._point_matrix = point_force_matrix(ragdoll.masses, settings.prediction_gain)
         self._hips: np.ndarray | None = None
         self._velocity = np.zeros(3)
 
@@ -148,25 +165,24 @@ class PersonRagdoll:
             shift = bundle_fit(anchors, chosen_dirs, gain, s.bundle_ridge)
             self.ragdoll.translate(shift)
             self._face_travel(hip_centre(joints) + shift, joints)
-        masses = self.ragdoll.masses
-        pelvis = JOINT_INDEX["pelvis"]
         # The prediction's body centres relative to the hips, placed once per frame: within a
         # frame they follow the hips (the rays decide where the body is), not their small turns.
-        offsets = None
+        # Both sides in the captures' convention (pelvis at the hips), so a ragdoll in the
+        # predicted pose feels no force; the per-frame part of the pull is a constant.
+        point_matrix = self._point_matrix if self.prediction is not None else None
+        point_const = np.zeros((len(self.ragdoll.masses), 3))
         if self.prediction is not None:
             offsets = body_centres(align_prediction(self.prediction, joints, self.up) - hip_centre(joints))
-        point_gain = s.prediction_gain * masses[:, None]
+            point_const = internal_forces(s.prediction_gain * self.ragdoll.masses[:, None] * offsets, self.ragdoll.masses)
+        # Each chosen ray's pull, gain · (p − c), shared by its bodies: one matrix per frame.
+        pull_share = share.T * gain[None, :]
 
         def forces(centres: np.ndarray, joints: np.ndarray) -> np.ndarray:
             c = slot_c @ centres + slot_j @ joints
-            pull = gain[:, None] * (nearest_point_on_ray(c, chosen_dirs) - c)
-            total = share.T @ pull
-            if offsets is not None:
-                # Both sides in the captures' convention (pelvis at the hips), so a ragdoll in the
-                # predicted pose feels no force.
-                hipped = hip_pelvis(joints)
-                pull = point_gain * (hipped[pelvis] + offsets - CENTRE_WEIGHTS @ hipped)
-                total += internal_forces(pull, masses)
+            along = np.maximum(np.einsum("ij,ij->i", c, chosen_dirs), 0.0)
+            total = pull_share @ (along[:, None] * chosen_dirs - c) + point_const
+            if point_matrix is not None:
+                total += point_matrix @ joints
             return total
 
         self.ragdoll.simulate(forces, s.steps)
@@ -216,13 +232,16 @@ class PersonRagdoll:
         padded = [past[0]] * (config.history - len(past)) + past
         query = temporal_descriptor(np.array(padded), config.history, config.temporal, config.temporal_weight)[-1]
         hips = np.array(self._travel)
-        # A lone first frame has no travel yet and reads as standing still.
-        speed = travel_speed(
-            hips, np.full(len(hips), self.ragdoll.height), config.fps, config.speed_frames, self.up,
-            self.settings.sight_scale,
-        )
-        speed_now = speed[-1] if len(hips) > 1 else 0.0
-        self.match = self.database.query(query, k=self.settings.neighbours, speeds=np.array([speed_now]))[0]
+        # A lone first frame has no travel yet: its speed is unknown, not zero (which would read
+        # as standing still), so it is matched on the pose alone.
+        speeds = None
+        if len(hips) > 1:
+            speed = travel_speed(
+                hips, np.full(len(hips), self.ragdoll.height), config.fps, config.speed_frames, self.up,
+                self.settings.sight_scale,
+            )
+            speeds = speed[-1:]
+        self.match = self.database.query(query, k=self.settings.neighbours, speeds=speeds)[0]
         self.prediction = self.database.next_poses[self.match.index]
         return self.match
 

@@ -33,7 +33,7 @@ class RagdollParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     height: float = Field(1.75, gt=0, description="stature of every ragdoll, metres")
     fps: float = Field(30.0, gt=0, description="video frame rate; the database is resampled to it")
-    steps: int = Field(8, ge=1, description="simulation sub-steps per frame (together they span the frame)")
+    steps: int = Field(6, ge=1, description="simulation sub-steps per frame (together they span the frame)")
     ray_gain: float = Field(900.0, ge=0, description="ray force per metre and kilogram (1/s²)")
     prediction_gain: float = Field(300.0, ge=0, description="point force toward the prediction (1/s²)")
     ray_sigma: float = Field(0.35, gt=0, description="ray-to-body distance scale, in statures")

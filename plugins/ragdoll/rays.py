@@ -185,6 +185,13 @@ def choose_rays(scores: np.ndarray, min_score: float = 0.0) -> np.ndarray:
     if s.size == 0:
         return out
     s[~(s >= min_score)] = -np.inf
+    if np.all(np.isfinite(s).sum(axis=0) <= 1):
+        # No ray may serve two slots (the usual case: each hint's name is one slot's), so slots
+        # never compete and the greedy order is moot: each takes its best ray.
+        best = np.argmax(s, axis=1)
+        found = np.isfinite(s[np.arange(len(s)), best])
+        out[found] = best[found]
+        return out
     for _ in range(min(s.shape)):
         flat = int(np.argmax(s))
         slot, ray = divmod(flat, s.shape[1])

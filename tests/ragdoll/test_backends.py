@@ -185,6 +185,19 @@ def test_prediction_forces_carry_no_net_force():
     np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), atol=1e-9)
 
 
+def test_point_force_matrix_is_the_hip_relative_pull_less_its_sum():
+    from plugins.ragdoll.body import CENTRE_WEIGHTS
+    from plugins.ragdoll.controller import internal_forces, point_force_matrix
+    from plugins.ragdoll.descriptor import hip_pelvis
+
+    rng = np.random.default_rng(3)
+    masses = rng.uniform(0.5, 20.0, 17)
+    joints = rng.normal(size=(15, 3))
+    hipped = hip_pelvis(joints)
+    pull = 300.0 * masses[:, None] * (hipped[JOINTS.index("pelvis")] - CENTRE_WEIGHTS @ hipped)
+    np.testing.assert_allclose(point_force_matrix(masses, 300.0) @ joints, internal_forces(pull, masses), atol=1e-9)
+
+
 def test_pymunk_batched_reads_and_forces_are_per_body():
     ragdoll = PymunkRagdoll(1.75, np.array([0.0, 0.0, 5.0]))
     ragdoll.bodies[3].angle = 0.3

@@ -54,6 +54,15 @@ def test_choose_rays_prefers_close_and_reliable_rays_and_uses_each_once():
     np.testing.assert_array_equal(choose_rays(strict), [1, -1])
 
 
+def test_choose_rays_without_competing_slots_gives_each_slot_its_best_ray():
+    rng = np.random.default_rng(0)
+    scores = np.full((6, 15), -np.inf)
+    owner = rng.integers(0, 5, size=15)  # slot 5 has no ray of its name
+    scores[owner, np.arange(15)] = rng.random(15)
+    expected = [int(np.argmax(scores[s])) if np.any(owner == s) else -1 for s in range(6)]
+    assert choose_rays(scores).tolist() == expected
+
+
 def test_choose_rays_rejects_rays_below_the_minimum_score():
     assert choose_rays(np.array([[0.001, -np.inf]]), min_score=0.01).tolist() == [-1]
 
