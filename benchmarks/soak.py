@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import tempfile
 import time
@@ -18,6 +19,7 @@ from pathlib import Path
 from workbench.executor import Executor
 from workbench.pipeline import load_graph, package_versions
 from workbench.plugins import default_registry
+from workbench.recording import Recording
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,6 +31,19 @@ nodes:
     plugin: source.rendered
     params: {{clip: dance_a, view: front, frames: {frames}, size: [320, 240]}}
 """
+
+
+def node_ms_by_window(recording: Path, window: int) -> dict[str, tuple[float, float]]:
+    """Per node, its mean ms per frame over the first and the last ``window`` frames."""
+    timings: dict[str, list[float]] = {}
+    reader = Recording(recording)
+    for topic in reader.topics():
+        if topic.endswith("/_timing"):
+            timings[topic.split("/")[1]] = [m.seconds for _, _, m in reader.messages([topic])]
+    return {
+        node: (1000 * sum(s[:window]) / len(s[:window]), 1000 * sum(s[-window:]) / len(s[-window:]))
+        for node, s in timings.items() if s
+    }
 
 
 def main() -> None:
@@ -54,6 +69,7 @@ def main() -> None:
         (result,) = executor.run()
         rss_end = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         size = (Path(tmp) / "soak.mcap").stat().st_size
+        window_ms = node_ms_by_window(Path(tmp) / "soak.mcap", args.window)
     first = (marks[1][0] - marks[0][0]) / (marks[1][1] - marks[0][1])
     last = (marks[-1][0] - marks[-2][0]) / (marks[-1][1] - marks[-2][1])
     print(json.dumps({
@@ -69,6 +85,8 @@ def main() -> None:
         "recording_mb": size / 1e6,
         "target_growth_mb": 50.0,
         "ms_per_frame": {n: 1000 * st.seconds / max(st.frames, 1) for n, st in result.stats.items()},
+        "ms_per_frame_first_and_last_window": window_ms,
+        "load_average": os.getloadavg()[0],
     }, indent=2))
 
 
