@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar
 
 import cv2
@@ -29,6 +30,8 @@ from workbench import Input, Kind, Node, Output
 
 SIDES = ("l", "r")
 CANDIDATE_JOINTS = ("shoulder_l", "shoulder_r", "elbow_l", "elbow_r", "wrist_l", "wrist_r")
+SAMPLES_ACROSS = 5
+"""Samples across a :func:`far_borders` rectangle's width."""
 
 
 def joint_candidates(points: np.ndarray, scores: np.ndarray) -> JointCandidates:
@@ -59,7 +62,7 @@ def far_borders(
     width: float,
     n_angles: int = 36,
     min_fill: float = 0.04,
-    samples_across: int = 5,
+    samples_across: int = SAMPLES_ACROSS,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Far borders of motion in rectangles rotated about pivots (Gao & Shi, §4.1.2, Fig. 6(a)).
 
@@ -99,32 +102,60 @@ def far_borders(
     pivot : ndarray
         K int, the index of each candidate's pivot.
     """
+    return _far_borders(motion_mask(energy), pivots, rectangles(length, width, n_angles, samples_across), min_fill)
+
+
+def motion_mask(energy: np.ndarray) -> np.ndarray:
+    """The motion pixels of ``energy`` as float32 0/1, the image :func:`far_borders` samples:
+    remapped as float32, the samples need no conversion to be summed."""
+    return (np.asarray(energy) > 0).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class Rectangles:
+    """The sample offsets of :func:`far_borders`' rotated rectangles, made once a frame for all
+    pivots: ``dx, dy`` A × R × U, ``u`` the U lateral offsets, rows ``step`` px apart, and the
+    angles' cosines and sines."""
+
+    cos: np.ndarray
+    sin: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    u: np.ndarray
+    step: float
+
+
+def rectangles(length: float, width: float, n_angles: int, samples_across: int = SAMPLES_ACROSS) -> Rectangles:
+    """The :class:`Rectangles` of :func:`far_borders` with these parameters."""
+    angles = np.linspace(0.0, 2 * np.pi, n_angles, endpoint=False)
+    step = max(1.0, width / samples_across)
+    dx, dy, u = rectangle_offsets(angles, length, width, step)
+    return Rectangles(np.cos(angles), np.sin(angles), dx, dy, u, step)
+
+
+def _far_borders(
+    moving: np.ndarray, pivots: np.ndarray, shapes: Rectangles, min_fill: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`far_borders` on the :func:`motion_mask` ``moving`` and the rectangles ``shapes``."""
     pivots = np.asarray(pivots, np.float32).reshape(-1, 2)
     empty = np.zeros((0, 2), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64)
     if len(pivots) == 0:
         return empty
-    angles = np.linspace(0.0, 2 * np.pi, n_angles, endpoint=False)
-    step = max(1.0, width / samples_across)
-    dx, dy, u = rectangle_offsets(angles, length, width, step)
-    n_rows, n_across = dx.shape[1], dx.shape[2]
-    map_x = (pivots[:, 0, None, None, None] + dx[None]).reshape(len(pivots) * n_angles, -1)
-    map_y = (pivots[:, 1, None, None, None] + dy[None]).reshape(len(pivots) * n_angles, -1)
+    n_angles, n_rows, n_across = shapes.dx.shape
+    map_x = (pivots[:, 0, None, None, None] + shapes.dx[None]).reshape(len(pivots) * n_angles, -1)
+    map_y = (pivots[:, 1, None, None, None] + shapes.dy[None]).reshape(len(pivots) * n_angles, -1)
     sampled = cv2.remap(
-        (np.asarray(energy) > 0).astype(np.uint8), map_x, map_y, cv2.INTER_NEAREST,
-        borderMode=cv2.BORDER_CONSTANT, borderValue=0,
-    ).reshape(-1, n_across).astype(np.float32)
+        moving, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+    ).reshape(-1, n_across)
     per_row = (sampled @ np.ones(n_across, np.float32)).reshape(-1, n_rows)
-    lateral_row = (sampled @ u).reshape(-1, n_rows)
-    # Runs of occupied rows: a start is an occupied row after an empty one, an end one before an
-    # empty one; np.nonzero lists both in (rectangle, row) order, so the k-th start pairs with the
-    # k-th end.
-    occupied = per_row > 0
-    before = np.zeros_like(occupied)
-    before[:, 1:] = occupied[:, :-1]
-    after = np.zeros_like(occupied)
-    after[:, :-1] = occupied[:, 1:]
-    rect, start = np.nonzero(occupied & ~before)
-    _, end = np.nonzero(occupied & ~after)
+    lateral_row = (sampled @ shapes.u).reshape(-1, n_rows)
+    # Runs of occupied rows: with a still row padded at both ends, occupancy steps up at a run's
+    # first row and down after its last, alternately, and np.nonzero lists the steps in
+    # (rectangle, row) order, so they pair up start, end, start, end, …
+    padded = np.zeros((len(per_row), n_rows + 2), np.int8)
+    padded[:, 1:-1] = per_row > 0
+    rect, row = np.nonzero(np.diff(padded, axis=1))
+    rect, start, end = rect[0::2], row[0::2], row[1::2] - 1
     pixels, lateral_sum = np.cumsum(per_row, axis=1), np.cumsum(lateral_row, axis=1)
     area = pixels[rect, end] - pixels[rect, start] + per_row[rect, start]
     fill = area / float(n_rows * n_across)
@@ -132,18 +163,24 @@ def far_borders(
     if not keep.any():
         return empty
     rect, start, end, area, fill = rect[keep], start[keep], end[keep], area[keep], fill[keep]
-    far = end.astype(np.float32) * np.float32(step)
+    far = end.astype(np.float32) * np.float32(shapes.step)
     lateral = (lateral_sum[rect, end] - lateral_sum[rect, start] + lateral_row[rect, start]) / area
-    theta = angles[rect % n_angles]
+    cos, sin = shapes.cos[rect % n_angles], shapes.sin[rect % n_angles]
     origin = pivots[rect // n_angles]
     points = np.stack(
-        [
-            origin[:, 0] + far * np.cos(theta) - lateral * np.sin(theta),
-            origin[:, 1] + far * np.sin(theta) + lateral * np.cos(theta),
-        ],
-        axis=1,
+        [origin[:, 0] + far * cos - lateral * sin, origin[:, 1] + far * sin + lateral * cos], axis=1
     ).astype(np.float32)
     return points, fill.astype(np.float32), (rect // n_angles).astype(np.int64)
+
+
+def _of_pivots(
+    found: tuple[np.ndarray, np.ndarray, np.ndarray], first: int, count: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates of :func:`far_borders` about pivots ``first … first + count − 1``, their
+    pivot indices counted from ``first``."""
+    points, scores, pivot = found
+    mine = (pivot >= first) & (pivot < first + count)
+    return points[mine], scores[mine], pivot[mine] - first
 
 
 def suppress_near(
@@ -156,19 +193,32 @@ def suppress_near(
     order = np.argsort(-scores, kind="stable")
     points, scores = points[order], scores[order]
     # Only the best candidate of each cell of side radius/√2 competes (two in one cell are within
-    # the radius; greedy suppression is approximated), then one pass per kept candidate (at most
-    # ``limit``) removes the rest of its neighbourhood: O(limit · K), not the K × K distances.
+    # the radius; greedy suppression is approximated). The greedy pass then takes the next
+    # ``block`` survivors' distances to all at once and walks them in order, so its numpy calls
+    # number about one per kept candidate (at most ``limit``), not one per test, and it never
+    # forms the K × K distances.
     cell = np.floor(points / max(radius / np.sqrt(2.0), 1e-6)).astype(np.int64)
     _, first = np.unique(cell[:, 0] * 1_000_003 + cell[:, 1], return_index=True)
     left = np.sort(first)
+    x, y = points[left, 0], points[left, 1]
+    alive = np.ones(len(left), bool)
     kept: list[int] = []
     radius2 = radius * radius
-    while len(left) and (limit is None or len(kept) < limit):
-        best, left = left[0], left[1:]
-        kept.append(int(best))
-        d = points[left] - points[best]
-        left = left[d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] >= radius2]
-    return points[kept], scores[kept]
+    block = 32 if limit is None else limit
+    while alive.any() and (limit is None or len(kept) < limit):
+        tried = np.flatnonzero(alive)[:block]
+        dx, dy = x[None, :] - x[tried, None], y[None, :] - y[tried, None]
+        far = dx * dx + dy * dy >= radius2
+        for row, index in enumerate(tried.tolist()):
+            if not alive[index]:
+                continue
+            kept.append(index)
+            alive &= far[row]
+            alive[index] = False
+            if len(kept) == limit:
+                break
+    chosen = left[kept]
+    return points[chosen], scores[chosen]
 
 
 def wrist_candidates(
@@ -234,19 +284,27 @@ def detected_candidates(
     girdles, priors = girdle_hypotheses(girdle, head) if hypotheses else ([girdle], np.ones(1))
     length, width = length_of_upper_arm * girdle.upper_arm, width_of_arm * girdle.arm_width
     radius = suppress_of_upper_arm * girdle.upper_arm
+    moving, shapes = motion_mask(energy), rectangles(length, width, n_angles)
+    # Both arms' rectangles go through one far_borders call per joint, the per-call cost being
+    # most of it at this size; its candidates come pivot by pivot, so each side's are its pivots'.
+    shoulders = {side: np.stack([g.shoulder(side) for g in girdles]).astype(np.float32) for side in SIDES}
+    found = _far_borders(moving, np.vstack(list(shoulders.values())), shapes, min_fill)
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for side in SIDES:
-        shoulders = np.stack([g.shoulder(side) for g in girdles]).astype(np.float32)
-        out[f"shoulder_{side}"] = suppress_near(shoulders, priors.astype(np.float32), radius)
-        points, scores, pivot = far_borders(energy, shoulders, length, width, n_angles, min_fill)
-        elbows, elbow_scores = suppress_near(points, scores * priors[pivot].astype(np.float32), radius, max_elbows)
+    elbows: dict[str, np.ndarray] = {}
+    for first, side in zip((0, len(girdles)), SIDES, strict=True):
+        out[f"shoulder_{side}"] = suppress_near(shoulders[side], priors.astype(np.float32), radius)
+        points, scores, pivot = _of_pivots(found, first, len(girdles))
+        chosen, chosen_scores = suppress_near(points, scores * priors[pivot].astype(np.float32), radius, max_elbows)
         if rest_candidate:
             rest = girdle.shoulder(side) + np.array([0.0, girdle.upper_arm])
-            elbows = np.vstack([elbows, rest[None]]).astype(np.float32)
-            elbow_scores = np.append(elbow_scores, np.float32(0.0))
-        out[f"elbow_{side}"] = (elbows, elbow_scores)
+            chosen = np.vstack([chosen, rest[None]]).astype(np.float32)
+            chosen_scores = np.append(chosen_scores, np.float32(0.0))
+        out[f"elbow_{side}"] = (chosen, chosen_scores)
+        elbows[side] = chosen
+    found = _far_borders(moving, np.vstack(list(elbows.values())), shapes, min_fill)
+    for first, side in zip((0, len(elbows["l"])), SIDES, strict=True):
         skin, skin_scores = wrist_candidates(blobs, girdle.shoulder(side), reach_of_upper_arm * girdle.upper_arm)
-        points, scores, _ = far_borders(energy, elbows, length, width, n_angles, min_fill)
+        points, scores, _ = _of_pivots(found, first, len(elbows[side]))
         # Skin wrists rank above every motion one: score 1 + likelihood.
         out[f"wrist_{side}"] = suppress_near(
             np.vstack([skin, points]).astype(np.float32),

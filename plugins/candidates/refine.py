@@ -23,13 +23,7 @@ def refine_shoulder(
     tie_break: float = 0.05,
 ) -> tuple[np.ndarray, float]:
     """The shoulder within ``radius`` px of ``shoulder`` whose upper-arm rectangle to ``elbow`` is
-    best covered by motion energy.
-
-    Every integer offset in the disc is tried at once: each candidate's rectangle (``width`` px
-    wide, from the candidate to the fixed elbow) is sampled on a ``samples`` × ``width`` grid and
-    scored by the share of its samples that are motion pixels — the part evidence of the paper's
-    Markov network, normalised for length. A penalty of ``tie_break`` × (offset / radius) prefers
-    the assumed shoulder among equally covered ones; with no motion near the arm it is kept.
+    best covered by motion energy; :func:`refine_shoulders` for one arm.
 
     Returns
     -------
@@ -38,27 +32,62 @@ def refine_shoulder(
     coverage : float
         The share of the winning rectangle covered by motion.
     """
+    refined, coverage = refine_shoulders(
+        energy, np.asarray(shoulder)[None], np.asarray(elbow)[None], width, radius, samples, tie_break
+    )
+    return refined[0], float(coverage[0])
+
+
+def refine_shoulders(
+    energy: np.ndarray,
+    shoulders: np.ndarray,
+    elbows: np.ndarray,
+    width: float,
+    radius: float,
+    samples: int = 24,
+    tie_break: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each arm (row of the S×2 ``shoulders`` and ``elbows``), the shoulder within ``radius``
+    px of it whose upper-arm rectangle to the elbow is best covered by motion energy.
+
+    Every integer offset in the disc is tried at once: each candidate's rectangle (``width`` px
+    wide, from the candidate to the fixed elbow) is sampled on a ``samples`` × ``width`` grid and
+    scored by the share of its samples that are motion pixels — the part evidence of the paper's
+    Markov network, normalised for length. A penalty of ``tie_break`` × (offset / radius) prefers
+    the assumed shoulder among equally covered ones; with no motion near the arm it is kept.
+
+    All arms' rectangles go through one :func:`cv2.remap`, their x and y sample maps built apart
+    as along × across × candidate: with the candidates innermost numpy's loops run long, whereas
+    (x, y) or the dozen samples across innermost cost several times the remap itself.
+
+    Returns
+    -------
+    shoulders : ndarray
+        S×2 float64, the refined (x, y).
+    coverage : ndarray
+        S float, the share of each winning rectangle covered by motion.
+    """
+    shoulders = np.asarray(shoulders, np.float64).reshape(-1, 2)
     r = int(np.ceil(radius))
     dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
     inside = dx**2 + dy**2 <= radius**2
     offsets = np.stack([dx[inside], dy[inside]], axis=1).astype(np.float32)
-    starts = np.asarray(shoulder, np.float32) + offsets
-    axis = np.asarray(elbow, np.float32) - starts
-    lengths = np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-6)
-    normal = np.stack([-axis[:, 1], axis[:, 0]], axis=1) / lengths
-    t = np.linspace(0.0, 1.0, samples, dtype=np.float32)[None, :, None, None]
-    u = np.linspace(-width / 2, width / 2, max(2, int(round(width))), dtype=np.float32)[None, None, :, None]
-    points = starts[:, None, None] + t * axis[:, None, None] + u * normal[:, None, None]
-    shape = (len(offsets), -1)
-    map_x = points[..., 0].reshape(shape).astype(np.float32)
-    map_y = points[..., 1].reshape(shape).astype(np.float32)
+    starts = (shoulders.astype(np.float32)[:, None] + offsets).reshape(-1, 2)
+    axis = np.repeat(np.asarray(elbows, np.float32).reshape(-1, 2), len(offsets), axis=0) - starts
+    lengths = np.maximum(np.linalg.norm(axis, axis=1), 1e-6)
+    normal_x, normal_y = -axis[:, 1] / lengths, axis[:, 0] / lengths
+    t = np.linspace(0.0, 1.0, samples, dtype=np.float32)[:, None, None]
+    u = np.linspace(-width / 2, width / 2, max(2, int(round(width))), dtype=np.float32)[None, :, None]
+    map_x = (starts[:, 0] + t * axis[:, 0] + u * normal_x).reshape(-1, len(starts))
+    map_y = (starts[:, 1] + t * axis[:, 1] + u * normal_y).reshape(-1, len(starts))
     moving = cv2.remap((np.asarray(energy) > 0).astype(np.float32), map_x, map_y, cv2.INTER_NEAREST)
-    coverage = moving.mean(axis=1)
-    if coverage.max() <= 0:
-        return np.asarray(shoulder, np.float64), 0.0
+    coverage = moving.mean(axis=0).reshape(len(shoulders), len(offsets))
     objective = coverage - tie_break * np.linalg.norm(offsets, axis=1) / max(radius, 1e-6)
-    best = int(np.argmax(objective))
-    return starts[best].astype(np.float64), float(coverage[best])
+    best = np.argmax(objective, axis=1)
+    arms = np.arange(len(shoulders))
+    moved = coverage.max(axis=1) > 0
+    refined = np.where(moved[:, None], starts.reshape(len(shoulders), -1, 2)[arms, best], shoulders)
+    return refined, np.where(moved, coverage[arms, best], 0.0)
 
 
 class RefineParams(BaseModel):
@@ -85,17 +114,17 @@ class RefineShoulders(Node):
             if "shoulder_l" in joints and "shoulder_r" in joints:
                 left, right = (np.array([joints[n].x, joints[n].y]) for n in ("shoulder_l", "shoulder_r"))
                 girdle_width = float(np.linalg.norm(left - right))
-                for side in ("l", "r"):
-                    shoulder, elbow = joints[f"shoulder_{side}"], joints.get(f"elbow_{side}")
-                    if elbow is None or girdle_width <= 0:
-                        continue
-                    refined, _ = refine_shoulder(
-                        energy.mask, np.array([shoulder.x, shoulder.y]), np.array([elbow.x, elbow.y]),
+                sides = [side for side in ("l", "r") if f"elbow_{side}" in joints and girdle_width > 0]
+                if sides:
+                    shoulders = [joints[f"shoulder_{side}"] for side in sides]
+                    elbows = [joints[f"elbow_{side}"] for side in sides]
+                    refined, _ = refine_shoulders(
+                        energy.mask, np.array([[j.x, j.y] for j in shoulders]), np.array([[j.x, j.y] for j in elbows]),
                         p.width_of_girdle * girdle_width, p.radius_of_girdle * girdle_width,
                     )
-                    joints[f"shoulder_{side}"] = Joint2D(
-                        x=float(refined[0]), y=float(refined[1]),
-                        confidence=shoulder.confidence, visible=shoulder.visible,
-                    )
+                    for side, shoulder, (x, y) in zip(sides, shoulders, refined.tolist(), strict=True):
+                        joints[f"shoulder_{side}"] = Joint2D(
+                            x=x, y=y, confidence=shoulder.confidence, visible=shoulder.visible
+                        )
             people.append(Person2D(id=person.id, joints=joints))
         return {"pose2d": Pose2D(people=people)}

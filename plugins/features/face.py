@@ -370,6 +370,10 @@ class FaceTrack(Node):
     def __init__(self, params: FaceTrackParams, context: Context) -> None:
         super().__init__(params, context)
         self.tracker = FaceTracker(params)
+        # Loading a cascade takes as long as running it on a frame: done here, not in a frame.
+        cascade("frontal")
+        if params.profiles:
+            cascade("profile")
 
     def process(self, frame: int, image: Frame) -> dict[str, Faces]:
         face = self.tracker.step(image.image)

@@ -1,7 +1,9 @@
 """Overlays of what the features found, as ``foxglove.ImageAnnotations``, and their PNG rendering.
 
 Faces are yellow boxes, skin blobs magenta outlines with their principal axis, and candidates dots
-coloured per joint (shoulders green, elbows blue, wrists red; the person's left lighter).
+coloured per joint (shoulders green, elbows blue, wrists red; the person's left lighter), one
+``POINTS`` annotation per joint: uniform candidates are thousands of points a frame, and a
+pydantic circle per dot cost ~12 ms a frame.
 """
 
 from __future__ import annotations
@@ -10,13 +12,12 @@ from typing import ClassVar
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from plugins.messages import Candidates
 from plugins.messages.features import Faces, SkinBlobs
 from workbench import Input, Kind, Node, Output
 from workbench.foxglove import (
-    CircleAnnotation,
     Color,
     ImageAnnotations,
     Point2,
@@ -32,13 +33,21 @@ JOINT_COLOURS = {
     "wrist_l": "#FF8080", "wrist_r": "#E00000",
 }
 FACE_COLOUR, BLOB_COLOUR = "#FFD700", "#FF00FF"
+DOT_DIAMETER = 3.0
+"""Candidate dots' diameter, pixels (a ``POINTS`` annotation's thickness is its points' size)."""
+
+_COLOURS = {code: Color.hex(code) for code in (*JOINT_COLOURS.values(), FACE_COLOUR, BLOB_COLOUR, "#FFFFFF")}
+"""The colours parsed once, not once per annotation."""
+
+_POINTS = TypeAdapter(list[Point2])
+"""Validates a frame's points in one call: ~2× faster than a ``Point2`` built per point."""
 
 
 def _box_loop(x: float, y: float, w: float, h: float, stamp: Time, colour: str) -> PointsAnnotation:
     corners = [(x, y), (x + w, y), (x + w, y + h), (x, y + h)]
     return PointsAnnotation(
         timestamp=stamp, type=PointsAnnotationType.LINE_LOOP, points=Point2.from_rows(corners),
-        outline_color=Color.hex(colour), thickness=1.0,
+        outline_color=_COLOURS[colour], thickness=1.0,
     )
 
 
@@ -49,28 +58,34 @@ def feature_annotations(
     """One frame's overlay of faces, skin blobs and candidates (any may be None)."""
     stamp = Time.from_ns(time_ns)
     points: list[PointsAnnotation] = []
-    circles: list[CircleAnnotation] = []
     texts: list[TextAnnotation] = []
     for face in faces.faces if faces else []:
         points.append(_box_loop(face.x, face.y, face.w, face.h, stamp, FACE_COLOUR))
         texts.append(TextAnnotation(
             timestamp=stamp, position=Point2.xy(face.x, face.y - 2), text=f"{face.source} {face.view}",
-            font_size=10.0, text_color=Color.hex(FACE_COLOUR),
+            font_size=10.0, text_color=_COLOURS[FACE_COLOUR],
         ))
     for blob in blobs.blobs if blobs else []:
         points.append(_box_loop(*blob.box, stamp, BLOB_COLOUR))
         points.append(PointsAnnotation(
             timestamp=stamp, type=PointsAnnotationType.LINE_STRIP, points=Point2.from_rows(blob.ends),
-            outline_color=Color.hex(BLOB_COLOUR), thickness=1.0,
+            outline_color=_COLOURS[BLOB_COLOUR], thickness=1.0,
         ))
+    shared: dict[int, list[Point2]] = {}
     for name, joint in (candidates.joints.items() if candidates else []):
-        colour = Color.hex(JOINT_COLOURS.get(name, "#FFFFFF"))
-        for x, y in joint.points.tolist():
-            circles.append(CircleAnnotation(
-                timestamp=stamp, position=Point2.xy(x, y), diameter=3.0, thickness=1.0,
-                fill_color=colour, outline_color=colour,
-            ))
-    return ImageAnnotations(circles=circles, points=points, texts=texts)
+        if not len(joint.points):
+            continue
+        # Uniform candidates give every joint the same grid array: its points are made once.
+        rows = shared.get(id(joint.points))
+        if rows is None:
+            rows = shared[id(joint.points)] = _POINTS.validate_python(
+                [{"x": x, "y": y} for x, y in joint.points.tolist()]
+            )
+        points.append(PointsAnnotation(
+            timestamp=stamp, type=PointsAnnotationType.POINTS, points=rows,
+            outline_color=_COLOURS[JOINT_COLOURS.get(name, "#FFFFFF")], thickness=DOT_DIAMETER,
+        ))
+    return ImageAnnotations(points=points, texts=texts)
 
 
 def _bgr(colour: Color) -> tuple[int, int, int]:
@@ -88,8 +103,10 @@ def draw_annotations(image: np.ndarray, annotations: ImageAnnotations, scale: in
         pts = np.array([px(p) for p in shape.points], np.int32).reshape(-1, 1, 2)
         colour, thickness = _bgr(shape.outline_color), max(1, int(round(shape.thickness)))
         if shape.type == PointsAnnotationType.POINTS:
+            # A point's thickness is its diameter, scaled with the image like a circle's.
+            radius = max(1, int(round(shape.thickness * scale / 2)))
             for (x, y) in pts[:, 0]:
-                cv2.circle(out, (int(x), int(y)), thickness, colour, -1)
+                cv2.circle(out, (int(x), int(y)), radius, colour, -1, cv2.LINE_AA)
         elif shape.type == PointsAnnotationType.LINE_LIST:
             for a, b in zip(pts[0::2, 0], pts[1::2, 0], strict=False):
                 cv2.line(out, tuple(map(int, a)), tuple(map(int, b)), colour, thickness, cv2.LINE_AA)
