@@ -13,10 +13,11 @@ $(STAMP): pyproject.toml
 DEMO := out/demo
 WB := $(VENV)/bin/workbench
 
-# The embedded default: a held-out mocap clip (dance_a) rendered frontally at 320x240, the
+# The embedded default: a held-out mocap clip (punch: upright and facing the camera, the paper's
+# frontal setting) rendered at 320x240 framing the upper body as the paper's videos do, the
 # multi-frame upper-body pipeline run on it, and its accuracy against the rendered truth.
 demo: $(STAMP)
-	$(WB) dataset render --clip dance_a --view front --frames 60 --size 320x240 --out $(DEMO)/clip
+	$(WB) dataset render --clip punch --view front --frames 60 --size 320x240 --framing upper --out $(DEMO)/clip
 	$(WB) run pipelines/upper_body_multiframe.yaml --input $(DEMO)/clip --record $(DEMO)/upper_body.mcap
 	$(WB) compare $(DEMO)/upper_body.mcap --report $(DEMO)/report
 	@echo "recording: $(DEMO)/upper_body.mcap (open it in Foxglove); report: $(DEMO)/report/index.html"

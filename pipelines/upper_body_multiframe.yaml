@@ -25,6 +25,9 @@ nodes:
   - id: pose
     plugin: inference.multi_frame
     in: {candidates: candidates.candidates, energy: motion.energy}
+    # Eq. 5's C and offset and the limb width fitted to the training clips' candidate limbs
+    # (`workbench train priors --calibrate`; see plugins/inference/priors/front.npz's header).
+    params: {limb_width: 0.25, logistic_scale: 0.0197, logistic_offset: 0.1}
   - id: arms
     plugin: candidates.refine_shoulders
     in: {pose2d: pose.pose2d, energy: motion.energy}

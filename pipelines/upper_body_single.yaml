@@ -7,3 +7,6 @@ nodes:
   - id: pose
     plugin: inference.single_frame
     in: {candidates: candidates.candidates, energy: motion.energy}
+    # Eq. 5's C and offset and the limb width fitted to the training clips' candidate limbs
+    # (`workbench train priors --calibrate`; see plugins/inference/priors/front.npz's header).
+    params: {limb_width: 0.25, logistic_scale: 0.0197, logistic_offset: 0.1}

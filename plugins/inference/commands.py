@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -14,9 +16,13 @@ from plugins.inference.priors import VIEWS, PriorGrid
 from plugins.inference.training import (
     TRUTH_JOINTS,
     TrainingFrame,
+    calibrate_evidence,
+    in_girdle_frame,
+    select_smoothing,
     train_by_feedback,
     train_from_truth,
     truth_person_frame,
+    with_evidence_params,
 )
 from plugins.messages import Camera, Candidates, Mask, Pose2D, Pose3D, ViewLabel
 from workbench import Command, InputError, Message
@@ -125,39 +131,88 @@ class TrainCommand(Command):
         priors.add_argument("--method", choices=("truth", "feedback"), default="truth")
         priors.add_argument("--out", type=Path, required=True, help="table file to write (.npz)")
         priors.add_argument("--step", type=float, default=PriorGrid.step, help="grid step, shoulder widths")
-        priors.add_argument("--smoothing", type=float, default=1.0, help="truth: blur, grid steps")
+        priors.add_argument("--person-frame", choices=("girdle", "truth"),
+                            help="truth: normalise the true joints by the recorded girdle (the frame "
+                                 "inference uses; default with --runs) or by the true shoulders")
+        priors.add_argument("--girdle-tolerance", type=float, default=0.5,
+                            help="girdle frame: keep frames whose girdle is within this × the true "
+                                 "upper arm of both true shoulders (negative: keep all)")
+        priors.add_argument("--smoothing", type=float, nargs="+", default=[1.0],
+                            help="truth: blur, grid steps; several: chosen by leave-one-clip-out")
+        priors.add_argument("--floor", type=float, nargs="+", default=[1e-3],
+                            help="truth: uniform share; several: chosen by leave-one-clip-out")
+        priors.add_argument("--length-mix", type=float, nargs="+", default=[0.0],
+                            help="truth: share of the limb-length model; several: leave-one-clip-out")
+        priors.add_argument("--calibrate", action="store_true",
+                            help="fit Eq. 5's C and offset to the runs' candidate limbs (needs --runs)")
+        priors.add_argument("--limb-width", type=float, nargs="+", default=[EvidenceParams.limb_width],
+                            help="limb width, shoulder widths; several with --calibrate: best fit wins")
+        priors.add_argument("--logistic-scale", type=float, default=EvidenceParams.logistic_scale,
+                            help="Eq. 5's C when not calibrating, motion pixels / unit²")
+        priors.add_argument("--logistic-offset", type=float, default=EvidenceParams.logistic_offset,
+                            help="Eq. 5's offset when not calibrating, motion pixels / unit²")
         priors.add_argument("--factor", type=float, default=2.0, help="feedback: the divisor T > 1")
         priors.add_argument("--epochs", type=int, default=3, help="feedback: labelling passes")
-        priors.add_argument("--candidates-topic", help="feedback: topic of the candidates")
-        priors.add_argument("--energy-topic", help="feedback: topic of the motion energy")
+        priors.add_argument("--candidates-topic", help="topic of the runs' candidates")
+        priors.add_argument("--energy-topic", help="topic of the runs' motion energy")
 
     def run(self, args: argparse.Namespace) -> int:
         grid = PriorGrid(step=args.step)
-        if args.method == "feedback" and len(args.runs) != len(args.truth):
+        person_frame = args.person_frame or ("girdle" if args.runs else "truth")
+        needs_runs = args.method == "feedback" or args.calibrate or person_frame == "girdle"
+        if (needs_runs or args.runs) and len(args.runs) != len(args.truth):
             raise InputError(
-                f"--method feedback needs one --runs recording per --truth ({len(args.truth)}), "
-                f"got {len(args.runs)}"
+                f"--method {args.method} with --person-frame {person_frame}"
+                f"{' and --calibrate' if args.calibrate else ''} needs one --runs recording per "
+                f"--truth ({len(args.truth)}), got {len(args.runs)}"
             )
+        params = EvidenceParams(limb_width=args.limb_width[0], logistic_scale=args.logistic_scale,
+                                logistic_offset=args.logistic_offset)
         frames: list[TrainingFrame] = []
         for index, truth_path in enumerate(args.truth):
             _, clip_frames = read_truth_frames(truth_path, args.view)
-            if args.method == "feedback":
-                attach_evidence(args.runs[index], clip_frames, EvidenceParams(),
+            if args.runs:
+                attach_evidence(args.runs[index], clip_frames, params,
                                 args.candidates_topic, args.energy_topic)
             frames.extend(clip_frames.values())
+        if person_frame == "girdle":
+            frames = in_girdle_frame(
+                frames, args.girdle_tolerance if args.girdle_tolerance >= 0 else None
+            )
         if not frames:
-            raise InputError(f"the truth recordings hold no frame of view '{args.view}'")
+            raise InputError(f"the recordings hold no frame of view '{args.view}'"
+                             + (" with a girdle near the truth" if person_frame == "girdle" else ""))
+        details: dict[str, object] = {"person_frame": person_frame}
+        if person_frame == "girdle":
+            details["girdle_tolerance"] = args.girdle_tolerance
         try:
+            if args.calibrate:
+                params, fits = calibrate_evidence(frames, params, args.limb_width)
+                frames = with_evidence_params(frames, params)
+                details["calibration"] = fits
+            if args.runs:
+                details["evidence"] = asdict(params)
             if args.method == "truth":
-                priors = train_from_truth(frames, args.view, grid=grid, smoothing=args.smoothing)
+                settings = list(itertools.product(args.smoothing, args.floor, args.length_mix))
+                if len(settings) > 1:
+                    (smoothing, floor, length_mix), table = select_smoothing(
+                        frames, args.view, settings, grid=grid
+                    )
+                    details["leave_one_clip_out"] = table
+                else:
+                    smoothing, floor, length_mix = settings[0]
+                priors = train_from_truth(frames, args.view, grid=grid, smoothing=smoothing,
+                                          floor=floor, length_mix=length_mix)
             else:
                 priors = train_by_feedback(
                     frames, args.view, grid=grid, factor=args.factor, epochs=args.epochs
                 )
         except ValueError as error:
             raise InputError(str(error)) from error
+        priors.details = {**priors.details, **details}
         args.out.parent.mkdir(parents=True, exist_ok=True)
         priors.save(args.out)
         print(json.dumps({"out": str(args.out), "view": args.view, "method": args.method,
-                          "clips": priors.training_clips, "frames": priors.details.get("frames")}))
+                          "clips": priors.training_clips, "frames": priors.details.get("frames"),
+                          **details}))
         return 0

@@ -3,9 +3,11 @@
 Positions are normalised to the person before they meet the grid: the origin is the midpoint of
 the two shoulders and the unit is the shoulder width *as seen frontally*. At inference both come
 from the shoulder-girdle estimate (which a face-based estimator makes frontally, from the face's
-position and size); in training from truth they come from the true shoulders, the unit being the
-true 3D shoulder width projected at the shoulders' depth (``f · width / Z``), so that a person
-turned sideways keeps the same unit. The grid is uniform in these units and a position off the grid
+position and size). The shipped tables are trained in that same frame: true joints normalised by
+the girdle recorded on the training clips (``person_frame: girdle`` in their header); the older
+truth frame (the true shoulders, the unit being the true 3D shoulder width projected at their
+depth, ``f · width / Z``) is kept for training without recorded candidates, but a girdle ~0.8× too
+narrow then misplaces every prior. The grid is uniform in these units and a position off the grid
 takes its nearest grid point (Gao & Shi, §2.2 and Fig. 3).
 
 Tables are stored as ``.npz`` files holding a JSON header (format, version, view, grid, method,
@@ -157,10 +159,13 @@ class ArmPriors:
 
     def save(self, path: str | Path) -> None:
         # Stored relative to uniform (× N_s²) in float16: three significant digits are plenty for a
-        # prior, the values stay in float16's range, and the files stay small; loading renormalises.
+        # prior and the files stay small; loading renormalises. Cells the feedback rule divided by
+        # T many times would underflow to 0 (log −∞): they are kept at float16's least normal value.
         n = self.grid.n_points
+        tiny = np.finfo(np.float16).tiny
         arrays = {
-            f"{i}__{j}": (table * n**2).astype(np.float16) for (i, j), table in self.tables.items()
+            f"{i}__{j}": np.maximum(table * n**2, tiny).astype(np.float16)
+            for (i, j), table in self.tables.items()
         }
         np.savez_compressed(Path(path), header=np.array(json.dumps(self.header())), **arrays)
 
@@ -194,11 +199,16 @@ def histogram_priors(
     *,
     smoothing: float = 1.0,
     floor: float = 1e-3,
+    length_mix: float = 0.0,
 ) -> dict[tuple[str, str], np.ndarray]:
     """Estimate ``P_ij`` directly from true joint positions: a smoothed, floored 2D histogram.
 
     The truth variant of Gao & Shi's learning (§2.2): instead of punishing wrong estimates, count
-    how often each pair of grid points holds the true joints together.
+    how often each pair of grid points holds the true joints together. A table over absolute
+    positions only knows the poses it saw (arms swinging by the body, for walks and kicks); the
+    ``length_mix`` share goes to a model that knows only how long the limb is, ``g(|s_j − s_i|)``
+    (the smoothed histogram of the true pairs' distances, in any direction), so that a raised arm
+    or a punch, unseen in training, keeps the probability of a limb of the right length.
 
     Parameters
     ----------
@@ -211,14 +221,21 @@ def histogram_priors(
         positions of both joints), so that nearby configurations share their evidence.
     floor : float
         Share of the probability mass spread uniformly, so that no configuration is impossible.
+    length_mix : float
+        Share of the probability mass given to the direction-free limb-length model.
 
     Returns
     -------
     dict
         Per pair of :data:`ARM_PAIRS`, an ``N_s × N_s`` table summing to 1.
     """
+    if floor < 0 or length_mix < 0 or floor + length_mix > 1:
+        raise ValueError(f"floor {floor} and length_mix {length_mix} must be shares summing to ≤ 1")
     rows, cols = grid.shape
     n = grid.n_points
+    points = grid.points()
+    # Distances between grid points, in grid steps: the length model's argument.
+    distance = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2) / grid.step
     tables = {}
     for first, second in ARM_PAIRS:
         counts = np.zeros((n, n))
@@ -228,7 +245,20 @@ def histogram_priors(
             counts = counts.reshape(n, n)
         total = counts.sum()
         table = counts / total if total > 0 else np.full((n, n), 1.0 / n**2)
-        tables[(first, second)] = (1.0 - floor) * table + floor / n**2
+        mixed = (1.0 - floor - length_mix) * table + floor / n**2
+        if length_mix > 0:
+            lengths = np.linalg.norm(positions[second] - positions[first], axis=1) / grid.step
+            # The lengths' histogram in quarter steps, blurred like the table (at least half a
+            # step, the grid's own rounding), read at every pair of cells' distance.
+            bins = np.arange(0.0, distance.max() + 1.0, 0.25)
+            density = np.histogram(lengths, bins=np.append(bins, bins[-1] + 0.25))[0].astype(float)
+            density = gaussian_filter(density, max(smoothing, 0.5) / 0.25, mode="constant")
+            length_table = np.interp(distance, bins, density)
+            if length_table.sum() > 0:
+                mixed += length_mix * length_table / length_table.sum()
+            else:
+                mixed += length_mix / n**2
+        tables[(first, second)] = mixed
     return tables
 
 

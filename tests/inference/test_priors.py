@@ -19,8 +19,18 @@ from plugins.inference.priors import (
     punish_invalid_pairs,
     valid_configuration,
 )
-from plugins.inference.training import TrainingFrame, train_by_feedback, train_from_truth
-from tests.inference.synthetic import PERSON, observation, random_pose
+from plugins.inference.training import (
+    TrainingFrame,
+    calibrate_evidence,
+    fit_logistic,
+    frame_errors,
+    in_girdle_frame,
+    limb_groups,
+    select_smoothing,
+    train_by_feedback,
+    train_from_truth,
+)
+from tests.inference.synthetic import PERSON, grid_candidates, observation, random_pose
 
 SMALL = PriorGrid(x_min=0.0, x_max=1.0, y_min=0.0, y_max=0.0, step=1.0)  # two points: (0,0), (1,0)
 
@@ -126,3 +136,87 @@ def test_shipped_tables_load_for_every_view():
         priors = ArmPriors.load(path)
         assert priors.view == view and priors.method in ("truth", "feedback")
         assert not {"punch", "dance_a", "dance_b"} & set(priors.training_clips)
+
+
+def _synthetic_frames(rng, count, clip="walk", mask=None):
+    frames = []
+    for _ in range(count):
+        pose = random_pose(rng)
+        obs = observation(pose, candidates=grid_candidates(step=14), mask=mask)
+        evidence = frame_evidence(obs, EvidenceParams())
+        frames.append(TrainingFrame(clip, pose, PERSON, evidence))
+    return frames
+
+
+def test_girdle_frame_normalises_by_the_recorded_girdle_and_drops_frames_it_missed():
+    rng = np.random.default_rng(3)
+    frames = _synthetic_frames(rng, 3)
+    narrow = {"l": np.array([[175.0, 80.0]]), "r": np.array([[145.0, 80.0]])}  # 0.75 × the width
+    frames[0].evidence.observation.shoulders = narrow
+    far = {"l": np.array([[230.0, 80.0]]), "r": np.array([[140.0, 80.0]])}  # left one 50 px off
+    frames[1].evidence.observation.shoulders = far
+    kept = in_girdle_frame([*frames, TrainingFrame("walk", frames[0].truth, PERSON)])
+    assert [f.evidence for f in kept] == [frames[0].evidence, frames[2].evidence]
+    assert kept[0].person.unit == pytest.approx(30.0) and kept[1].person.unit == pytest.approx(40.0)
+    assert len(in_girdle_frame(frames, girdle_tolerance=None)) == 3
+
+
+def test_calibration_finds_sharp_evidence_where_motion_draws_the_arms_and_little_in_noise():
+    rng = np.random.default_rng(4)
+    drawn = limb_groups(_synthetic_frames(rng, 4), EvidenceParams())
+    _, _, fitted, flat = fit_logistic(drawn)
+    assert fitted > flat + 1.0  # the drawn arms pick their true candidates
+    noise = (rng.random((240, 320)) < 0.3).astype(np.uint8)
+    _, _, fitted_noise, flat_noise = fit_logistic(
+        limb_groups(_synthetic_frames(rng, 4, mask=noise), EvidenceParams())
+    )
+    # Noise still favours long limbs a little (they hold more pixels), but far less than drawn arms.
+    assert fitted_noise - flat_noise < 0.7 * (fitted - flat)
+    with pytest.raises(ValueError):
+        fit_logistic([])
+
+
+def test_calibrate_evidence_keeps_the_best_fitting_width():
+    rng = np.random.default_rng(5)
+    params, fits = calibrate_evidence(_synthetic_frames(rng, 3), EvidenceParams(), [0.1, 0.25])
+    assert [fit["limb_width"] for fit in fits] == [0.1, 0.25]
+    best = max(fits, key=lambda fit: fit["log_likelihood"])
+    assert (params.limb_width, params.logistic_scale, params.logistic_offset) == (
+        best["limb_width"], best["logistic_scale"], best["logistic_offset"]
+    )
+
+
+def test_leave_one_clip_out_scores_every_setting_on_clips_it_did_not_train_on():
+    rng = np.random.default_rng(6)
+    frames = _synthetic_frames(rng, 4, "walk") + _synthetic_frames(rng, 4, "run")
+    settings = [(1.0, 1e-3, 0.0), (2.0, 0.1, 0.5)]
+    chosen, table = select_smoothing(frames, "front", settings)
+    assert [(row["smoothing"], row["floor"], row["length_mix"]) for row in table] == settings
+    assert all(set(row["per_clip"]) == {"walk", "run"} for row in table)
+    best = min(table, key=lambda row: row["loo_frame_error_rate"])
+    assert chosen == (best["smoothing"], best["floor"], best["length_mix"])
+    # The held-out clip's rate is the mean of frame_errors under priors trained without it.
+    walk = train_from_truth([f for f in frames if f.clip == "run"], "front", smoothing=2.0,
+                            floor=0.1, length_mix=0.5)
+    assert table[1]["per_clip"]["walk"] == pytest.approx(
+        float(np.mean(frame_errors([f for f in frames if f.clip == "walk"], walk)))
+    )
+
+
+def test_length_mix_keeps_unseen_poses_of_the_right_limb_length():
+    grid = PriorGrid(x_min=-2.0, x_max=2.0, y_min=-2.0, y_max=2.0, step=0.5)
+    # Every training elbow hangs one unit below its shoulder.
+    shoulders = np.zeros((20, 2))
+    positions = {name: shoulders for pair in ARM_PAIRS for name in pair}
+    positions = {**positions, "elbow_l": np.tile([0.0, 1.0], (20, 1)), "elbow_r": np.tile([0.0, 1.0], (20, 1))}
+    pair = ("shoulder_l", "elbow_l")
+    raised, too_long = np.array([[0.0, -1.0]]), np.array([[0.0, -2.0]])  # never seen, either of them
+    plain = ArmPriors("front", grid, histogram_priors(positions, grid, smoothing=0.5), "truth")
+    mixed = ArmPriors("front", grid, histogram_priors(positions, grid, smoothing=0.5, length_mix=0.3), "truth")
+    origin = np.zeros((1, 2))
+    assert mixed.log_pair(pair, origin, raised) > plain.log_pair(pair, origin, raised) + 3.0
+    assert mixed.log_pair(pair, origin, raised) > mixed.log_pair(pair, origin, too_long) + 3.0
+    for table in mixed.tables.values():
+        assert table.sum() == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        histogram_priors(positions, grid, floor=0.6, length_mix=0.6)

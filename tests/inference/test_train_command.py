@@ -45,8 +45,8 @@ def write_truth(path, clip, poses, view="front"):
             recorder.write("/truth/view", ViewLabel(frame=frame, view=view), t)
 
 
-def write_run(path, poses):
-    points = grid_candidates().astype(np.float32)
+def write_run(path, poses, step=10):
+    points = grid_candidates(step).astype(np.float32)
     with Recorder(path) as recorder:
         for frame, pose in enumerate(poses):
             joints = {name: JointCandidates(points=points, scores=np.ones(len(points)))
@@ -107,3 +107,21 @@ def test_held_out_clips_and_other_views_are_refused(tmp_path, poses):
     with pytest.raises(InputError, match="--runs"):
         run_command(["priors", "--truth", str(tmp_path / "walk.mcap"), "--view", "left",
                      "--method", "feedback", "--out", str(tmp_path / "x.npz")])
+
+
+def test_truth_pairs_with_runs_are_normalised_by_the_recorded_girdle_and_calibrated(tmp_path, poses):
+    write_truth(tmp_path / "truth.mcap", "walk", poses)
+    write_run(tmp_path / "run.mcap", poses, step=20)
+    out = tmp_path / "front.npz"
+    assert run_command(["priors", "--truth", str(tmp_path / "truth.mcap"), "--runs",
+                        str(tmp_path / "run.mcap"), "--view", "front", "--calibrate",
+                        "--limb-width", "0.2", "0.3", "--out", str(out)]) == 0
+    details = ArmPriors.load(out).details
+    assert details["person_frame"] == "girdle" and details["frames"] == len(poses)
+    assert [fit["limb_width"] for fit in details["calibration"]] == [0.2, 0.3]
+    chosen = max(details["calibration"], key=lambda fit: fit["log_likelihood"])
+    assert details["evidence"]["logistic_scale"] == chosen["logistic_scale"]
+    assert details["evidence"]["limb_width"] == chosen["limb_width"]
+    with pytest.raises(InputError, match="--runs"):
+        run_command(["priors", "--truth", str(tmp_path / "truth.mcap"), "--view", "front",
+                     "--calibrate", "--out", str(out)])
