@@ -36,49 +36,43 @@ def _print_summary(result: RunResult, out: Any = sys.stdout) -> None:
 
 
 @contextlib.contextmanager
-def native_banners_discarded() -> Iterator[None]:
-    """Discard what compiled libraries print on file descriptor 2 while plugins are imported.
-
-    Some print a build banner at import; a user's terminal should show only our one-sentence
-    errors. A plugin that fails to import is still reported: its exception is kept, not printed.
-    """
+def _redirected(fd: int, target: str | int) -> Iterator[None]:
+    """Point file descriptor ``fd`` at ``target`` (a path, or another descriptor) for the block."""
+    sys.stdout.flush()
     sys.stderr.flush()
     try:
-        saved = os.dup(2)
-    except OSError:  # no real stderr (embedded use): nothing to quieten
+        saved = os.dup(fd)
+    except OSError:  # no such descriptor (embedded use): nothing to redirect
         yield
         return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 2)
-    os.close(devnull)
-    try:
-        yield
-    finally:
-        sys.stderr.flush()
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
-@contextlib.contextmanager
-def native_stdout_to_stderr() -> Iterator[None]:
-    """Send what compiled libraries print on file descriptor 1 to stderr while nodes run.
-
-    Some print on connect (pybullet's ``argv[0]=``); stdout then carries only the command's own
-    output, so ``--json`` stays parseable.
-    """
-    sys.stdout.flush()
-    try:
-        saved = os.dup(1)
-    except OSError:  # no real stdout (embedded use): nothing to protect
-        yield
-        return
-    os.dup2(2, 1)
+    opened = os.open(target, os.O_WRONLY) if isinstance(target, str) else os.dup(target)
+    os.dup2(opened, fd)
+    os.close(opened)
     try:
         yield
     finally:
         sys.stdout.flush()
-        os.dup2(saved, 1)
+        sys.stderr.flush()
+        os.dup2(saved, fd)
         os.close(saved)
+
+
+def native_banners_discarded() -> contextlib.AbstractContextManager[None]:
+    """Discard what compiled libraries print on stderr while plugins are imported.
+
+    Some print a build banner at import; a user's terminal should show only our one-sentence
+    errors. A plugin that fails to import is still reported: its exception is kept, not printed.
+    """
+    return _redirected(2, os.devnull)
+
+
+def native_stdout_to_stderr() -> contextlib.AbstractContextManager[None]:
+    """Send what compiled libraries print on stdout to stderr while nodes run.
+
+    Some print on connect (pybullet's ``argv[0]=``); stdout then carries only the command's own
+    output, so ``--json`` stays parseable.
+    """
+    return _redirected(1, 2)
 
 
 def _progress(total: int | None, label: str) -> Any:
