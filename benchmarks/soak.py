@@ -1,7 +1,9 @@
 """Soak: a long rendered stream through the multi-frame upper-body pipeline, recorded.
 
 Reports memory growth (target < 50 MB) and the frames/s drift between the first and the last
-thousand frames. Run: ``.venv/bin/python benchmarks/soak.py [--frames 10000]`` (long: the renderer
+thousand frames. The clip is a walk (it loops) seen by a following camera, so the person keeps
+moving in frame for the whole stream: a clip that ends holds its last pose, and a still person
+makes the later frames cheaper, which would hide a real drift. Run: ``.venv/bin/python benchmarks/soak.py [--frames 10000]`` (long: the renderer
 and the pipeline both run for every frame).
 """
 
@@ -29,7 +31,7 @@ extends: {base}
 nodes:
   - id: source
     plugin: source.rendered
-    params: {{clip: dance_a, view: front, frames: {frames}, size: [320, 240]}}
+    params: {{clip: walk, view: front, camera: follow, frames: {frames}, size: [320, 240]}}
 """
 
 
