@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from plugins.dataset.render import render_clip
+from plugins.dataset.source import load_motion
 from plugins.dataset.truth import TRUTH_TOPICS, truth_messages
 from plugins.messages import JOINTS, Action, Camera, Pose2D, Pose3D, ViewLabel
 from plugins.mocap import Motion, clip_names, load_clip
@@ -33,13 +34,6 @@ def _size(text: str) -> tuple[int, int]:
     if width < 16 or height < 16:
         raise argparse.ArgumentTypeError(f"size '{text}' is too small")
     return width, height
-
-
-def _motion(clip: str) -> Motion:
-    try:
-        return load_clip(clip)
-    except (FileNotFoundError, ValueError) as error:
-        raise InputError(f"cannot load clip '{clip}': {error}") from error
 
 
 def render_to_directory(out: Path, motion: Motion, **options: object) -> int:
@@ -180,11 +174,11 @@ class DatasetCommand(Command):
             return 0
         if args.frames is not None and args.frames < 1:
             raise InputError("--frames must be at least 1")
-        second = _motion(args.second_person) if args.second_person else None
+        second = load_motion(args.second_person) if args.second_person else None
         try:
             count = render_to_directory(
                 args.out,
-                _motion(args.clip),
+                load_motion(args.clip),
                 view=args.view,
                 size=args.size,
                 frames=args.frames,

@@ -14,6 +14,13 @@ from plugins.mocap import Motion, load_clip
 from workbench import InputError, Kind, Message, Node, Output
 
 
+def load_motion(clip: str) -> Motion:
+    """A library clip or a motion file; a clip that cannot be loaded is bad input (exit 2)."""
+    try:
+        return load_clip(clip)
+    except (FileNotFoundError, ValueError) as error:
+        raise InputError(f"cannot load clip '{clip}': {error}") from error
+
 class RenderedParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     clip: str = Field("walk", description="clip name (see `workbench dataset clips`) or motion file path")
@@ -49,25 +56,19 @@ class RenderedSource(Node):
     Params = RenderedParams
     doc = "Render pybullet's humanoid driven by a motion-capture clip, with exact 2D/3D truth."
 
-    def _motion(self, clip: str) -> Motion:
-        try:
-            return load_clip(clip)
-        except (FileNotFoundError, ValueError) as error:
-            raise InputError(f"cannot load clip '{clip}': {error}") from error
-
     def length(self) -> int | None:
         params: RenderedParams = self.params  # type: ignore[assignment]
         if params.frames is not None:
             return params.frames
-        motion = self._motion(params.clip)
+        motion = load_motion(params.clip)
         return len(motion.resample(params.fps)) if params.fps else len(motion)
 
     def frames(self) -> Iterator[tuple[int, dict[str, Message]]]:
         params: RenderedParams = self.params  # type: ignore[assignment]
-        second = self._motion(params.second_person) if params.second_person else None
+        second = load_motion(params.second_person) if params.second_person else None
         try:
             rendered = render_clip(
-                self._motion(params.clip),
+                load_motion(params.clip),
                 view=params.view,
                 size=params.size,
                 frames=params.frames,
