@@ -4,13 +4,21 @@
   9…88 candidates per node), sequential and flooding schedules: time per run, iterations to a
   largest message change below 1e-4 over random windows, and how many nodes' most believed state
   ten iterations already give.
-- ``views_together``: one window under three views' tables (same graph and state sets), three
-  separate sequential runs against one ``belief_propagation_many`` run.
+- ``views_together``: one window under three views' tables (same graph and state sets; the views
+  differ in evidence and limb tables, not in Eq. 12's temporal links), three separate sequential
+  runs against one ``belief_propagation_many`` run, from log tables; and ``as_model_ms``: the
+  batched run as ``plugins.inference.model`` makes it, the tables given as ``float32``
+  ``ScaledTable`` s, the temporal ones shared by the views (made untimed: the model caches them
+  per frame), with the largest belief difference from the separate runs.
 - ``single_frame``: the tree-shaped single-frame model (two elbow–wrist chains), our exact tree
   schedule against pgmpy's exact ``BeliefPropagation`` on the same factors: time, ratio,
   agreement; with detected-size and uniform-grid-size state sets. Model building is untimed for
-  both (our network; pgmpy's model and its junction tree, rebuilt untimed before every repeat so
-  that each timed ``query`` calibrates from scratch).
+  both: pgmpy's model (its factors given as probabilities) and junction tree, rebuilt untimed
+  before every repeat so that each timed ``query`` calibrates from scratch; our network, given
+  its tables as probabilities too (``scaled_pairwise``, like pgmpy's factors: ``speedup``) or as
+  log tables only (``speedup_log_tables``: our run exponentiates them, pgmpy's does not). The
+  three are timed interleaved, repeat by repeat, and compared by their fastest repeat, so that a
+  change of the machine's load hits all of them alike.
 - ``rendered_clips``: iterations of the sequential schedule on the 28-node windows of
   ``pipelines/upper_body_multiframe.yaml`` over clips rendered by ``workbench dataset render``
   (front view, 320×240, upper framing), read from the run's recorded ``motion.Beliefs``.
@@ -32,7 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-from plugins.inference.bp import PairwiseMarkovNetwork, belief_propagation, belief_propagation_many
+from plugins.inference.bp import (
+    PairwiseMarkovNetwork,
+    belief_propagation,
+    belief_propagation_many,
+    scaled_table,
+)
 
 PIPELINE = Path(__file__).resolve().parent.parent / "pipelines/upper_body_multiframe.yaml"
 
@@ -89,6 +102,26 @@ def timed(function, repeats: int, setup=None) -> tuple[float, object]:
     return float(np.median(times)) * 1e3, result
 
 
+def timed_interleaved(functions: dict, repeats: int) -> dict[str, dict]:
+    """Per label, the fastest and median wall time (ms) of ``function(setup())`` over ``repeats``
+    rounds, one call of every function per round, the first of a round rotating (what runs after
+    another finds the caches as that one left them), and the last result (``functions``:
+    label → (function, setup or None); the setup untimed)."""
+    times: dict[str, list[float]] = {label: [] for label in functions}
+    results: dict[str, object] = {}
+    labels = list(functions)
+    for round_ in range(repeats):
+        first = round_ % len(labels)
+        for label in labels[first:] + labels[:first]:
+            function, setup = functions[label]
+            prepared = setup() if setup is not None else None
+            start = time.perf_counter()
+            results[label] = function(prepared)
+            times[label].append(time.perf_counter() - start)
+    return {label: {"min_ms": float(np.min(t)) * 1e3, "median_ms": float(np.median(t)) * 1e3,
+                    "result": results[label]} for label, t in times.items()}
+
+
 def pgmpy_chains(network: PairwiseMarkovNetwork) -> list:
     """The forest as pgmpy models, one per chain: pgmpy's junction tree wants a connected graph."""
     with warnings.catch_warnings():
@@ -126,12 +159,30 @@ def pgmpy_marginals(engines: list, n_nodes: int) -> list[np.ndarray]:
 
 
 def other_views(window: PairwiseMarkovNetwork, rng: np.random.Generator, count: int = 2) -> list:
-    """The window under other views' priors: same graph and candidates, perturbed terms."""
+    """The window under other views' priors: same graph and candidates, perturbed evidence and limb
+    tables; the temporal links (edges between frames) are the same arrays."""
+    def perturbed(edge: tuple[int, int], table: np.ndarray) -> np.ndarray:
+        same_frame = edge[0] // 4 == edge[1] // 4
+        return table + rng.normal(0, 0.5, table.shape) if same_frame else table
+
     return [
         PairwiseMarkovNetwork([u + rng.normal(0, 0.5, len(u)) for u in window.log_unary], window.edges,
-                              [t + rng.normal(0, 0.5, t.shape) for t in window.log_pairwise])
+                              [perturbed(e, t) for e, t in zip(window.edges, window.log_pairwise,
+                                                               strict=True)])
         for _ in range(count)
     ]
+
+
+def as_model(views: list) -> list:
+    """The views' networks carrying ``float32`` scaled tables, one object per distinct table (as
+    the arm model caches them per frame, so that shared temporal links share their products)."""
+    made: dict[int, object] = {}
+    for view in views:
+        for table in view.log_pairwise:
+            if id(table) not in made:
+                made[id(table)] = scaled_table(table, np.float32)
+    return [PairwiseMarkovNetwork(v.log_unary, v.edges, v.log_pairwise,
+                                  [made[id(t)] for t in v.log_pairwise]) for v in views]
 
 
 def clip_iterations(clip: str, frames: int, folder: Path) -> dict:
@@ -193,26 +244,48 @@ def main() -> None:
             "argmax_settled_after_10": round(settled / nodes, 4),
         }
     views = [window, *other_views(window, np.random.default_rng(2))]
-    separate_ms, _ = timed(lambda _: [belief_propagation(v, schedule="sequential", tolerance=1e-4)
-                                      for v in views], args.repeats)
-    together_ms, _ = timed(lambda _: belief_propagation_many(views, tolerance=1e-4), args.repeats)
+    modelled = as_model(views)
+    runs = timed_interleaved({
+        "separate": (lambda _: [belief_propagation(v, schedule="sequential", tolerance=1e-4)
+                                for v in views], None),
+        "together": (lambda _: belief_propagation_many(views, tolerance=1e-4), None),
+        "as_model": (lambda _: belief_propagation_many(modelled, tolerance=1e-4), None),
+    }, args.repeats)
+    separate_ms = runs["separate"]["min_ms"]
     report["views_together"] = {
-        "views": len(views), "separate_ms": round(separate_ms, 3), "together_ms": round(together_ms, 3),
-        "speedup": round(separate_ms / together_ms, 2),
+        "views": len(views), "separate_ms": round(separate_ms, 3),
+        "together_ms": round(runs["together"]["min_ms"], 3),
+        "speedup": round(separate_ms / runs["together"]["min_ms"], 2),
+        "as_model_ms": round(runs["as_model"]["min_ms"], 3),
+        "as_model_speedup": round(separate_ms / runs["as_model"]["min_ms"], 2),
+        "as_model_max_belief_difference": float(max(
+            np.max(np.abs(a - b)) for alone, joint in zip(runs["separate"]["result"],
+                                                          runs["as_model"]["result"], strict=True)
+            for a, b in zip(alone.beliefs, joint.beliefs, strict=True))),
     }
     for label, sizes in (("single_frame", DETECTED), ("single_frame_uniform_grid", UNIFORM)):
         frame = single_frame(arm_window(np.random.default_rng(1), frames=1, sizes=sizes))
-        ours_ms, ours = timed(lambda _, f=frame: belief_propagation(f, schedule="tree"), args.repeats)
+        as_probabilities = PairwiseMarkovNetwork(frame.log_unary, frame.edges, frame.log_pairwise,
+                                                 [scaled_table(t) for t in frame.log_pairwise])
         models = pgmpy_chains(frame)
-        pgmpy_ms, reference = timed(lambda engines, f=frame: pgmpy_marginals(engines, f.n_nodes),
-                                    args.repeats, setup=lambda m=models: pgmpy_engines(m))
+        runs = timed_interleaved({
+            "ours": (lambda _, f=as_probabilities: belief_propagation(f, schedule="tree"), None),
+            "ours_log_tables": (lambda _, f=frame: belief_propagation(f, schedule="tree"), None),
+            "pgmpy": (lambda engines, f=frame: pgmpy_marginals(engines, f.n_nodes),
+                      lambda m=models: pgmpy_engines(m)),
+        }, max(args.repeats, 50))
+        pgmpy_ms, reference = runs["pgmpy"]["min_ms"], runs["pgmpy"]["result"]
         report[label] = {
             "states": list(frame.sizes),
-            "ours_ms": round(ours_ms, 4),
+            "ours_ms": round(runs["ours"]["min_ms"], 4),
+            "ours_log_tables_ms": round(runs["ours_log_tables"]["min_ms"], 4),
             "pgmpy_ms": round(pgmpy_ms, 3),
-            "speedup": round(pgmpy_ms / ours_ms, 1),
-            "max_abs_difference": float(max(np.max(np.abs(a - b))
-                                            for a, b in zip(ours.beliefs, reference, strict=True))),
+            "speedup": round(pgmpy_ms / runs["ours"]["min_ms"], 1),
+            "speedup_log_tables": round(pgmpy_ms / runs["ours_log_tables"]["min_ms"], 1),
+            "speedup_of_medians": round(runs["pgmpy"]["median_ms"] / runs["ours"]["median_ms"], 1),
+            "max_abs_difference": float(max(
+                np.max(np.abs(a - b)) for run in ("ours", "ours_log_tables")
+                for a, b in zip(runs[run]["result"].beliefs, reference, strict=True))),
         }
     clips = [c for c in args.clips.split(",") if c]
     if clips:

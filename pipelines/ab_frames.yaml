@@ -8,7 +8,7 @@ variants:
     nodes:
       - id: pose
         plugin: inference.single_frame
-        in: {candidates: candidates.candidates, energy: motion.energy}
+        in: {candidates: candidates.candidates, energy: motion.energy, foreground: foreground.foreground}
         # a swapped plugin starts from its own defaults: the same calibrated evidence as the base
         params: {limb_width: 0.25, logistic_scale: 0.0197, logistic_offset: 0.1}
   multi: {}

@@ -1,7 +1,8 @@
 name: upper_body_multiframe
 description: >
   Paper 000 (Gao & Shi): motion energy, a tracked face and a skin model fitted to it; detected
-  candidates for elbows and wrists; a 7-frame Markov network with temporal links solved by loopy
+  candidates for elbows and wrists, skin-blob hands as the wrists' evidence; a still camera's
+  foreground as the evidence of arms that do not move; a 7-frame Markov network with temporal links solved by loopy
   belief propagation under each view's learned priors; shoulders refined from motion; 3D by
   Taylor's orthographic recovery.
 inputs:
@@ -12,6 +13,9 @@ nodes:
     params: {path: "${input.video}"}
   - id: motion
     plugin: features.motion_energy
+    in: {image: source.image}
+  - id: foreground
+    plugin: features.foreground
     in: {image: source.image}
   - id: face
     plugin: features.face
@@ -24,7 +28,7 @@ nodes:
     in: {faces: face.faces, energy: motion.energy, blobs: skin.blobs}
   - id: pose
     plugin: inference.multi_frame
-    in: {candidates: candidates.candidates, energy: motion.energy}
+    in: {candidates: candidates.candidates, energy: motion.energy, foreground: foreground.foreground}
     # Eq. 5's C and offset and the limb width fitted to the training clips' candidate limbs
     # (`workbench train priors --calibrate`; see plugins/inference/priors/front.npz's header).
     params: {limb_width: 0.25, logistic_scale: 0.0197, logistic_offset: 0.1}

@@ -6,7 +6,7 @@ extends: upper_body_multiframe.yaml
 nodes:
   - id: pose
     plugin: inference.single_frame
-    in: {candidates: candidates.candidates, energy: motion.energy}
+    in: {candidates: candidates.candidates, energy: motion.energy, foreground: foreground.foreground}
     # Eq. 5's C and offset and the limb width fitted to the training clips' candidate limbs
     # (`workbench train priors --calibrate`; see plugins/inference/priors/front.npz's header).
     params: {limb_width: 0.25, logistic_scale: 0.0197, logistic_offset: 0.1}

@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from plugins.candidates.girdle import Girdle, face_girdle, girdle_hypotheses
 from plugins.messages import Candidates, JointCandidates, Mask, ViewLabel
+from plugins.messages.candidates import HAND_SCORE
 from plugins.messages.features import Faces, SkinBlob, SkinBlobs
 from workbench import Input, Kind, Node, Output
 
@@ -305,10 +306,10 @@ def detected_candidates(
     for first, side in zip((0, len(elbows["l"])), SIDES, strict=True):
         skin, skin_scores = wrist_candidates(blobs, girdle.shoulder(side), reach_of_upper_arm * girdle.upper_arm)
         points, scores, _ = _of_pivots(found, first, len(elbows[side]))
-        # Skin wrists rank above every motion one: score 1 + likelihood.
+        # Skin wrists rank above every motion one (fill ≤ 1): HAND_SCORE + likelihood.
         out[f"wrist_{side}"] = suppress_near(
             np.vstack([skin, points]).astype(np.float32),
-            np.concatenate([1.0 + skin_scores, scores]).astype(np.float32), radius, max_wrists,
+            np.concatenate([HAND_SCORE + skin_scores, scores]).astype(np.float32), radius, max_wrists,
         )
     return out
 

@@ -14,8 +14,9 @@ References
 
 from __future__ import annotations
 
+import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -25,6 +26,57 @@ Mode = Literal["sum", "max"]
 Schedule = Literal["flooding", "sequential", "tree"]
 
 _TINY = np.finfo(np.float64).tiny
+
+
+@dataclass(frozen=True)
+class ScaledTable:
+    """A pairwise table as sum-product multiplies by it, in both orientations (rows: the source's
+    states): ``forward = exp(A − r)`` with ``r = forward_shift`` the row maxima, and ``backward``
+    the same of ``Aᵀ``. Every row peaks at 1, so no row underflows whatever the table's range, and
+    ``Σ_i exp(v_i + A_ij) = Σ_i exp(v_i + r_i) forward_ij`` needs no exp of the table per message.
+    Made once per table (:func:`scaled_table`); a caller whose tables recur in many networks (a
+    frame in every window it sits in) passes them to :class:`PairwiseMarkovNetwork`.
+
+    Loopy sum-product multiplies in the tables' dtype: ``float32`` tables (``dtype=np.float32``)
+    halve the memory the products stream and run about four times faster, at a relative rounding
+    of ``6e-8`` per product (far below a stopping tolerance of ``1e-4``); a message entry below
+    ``float32``'s least normal (``1e-38`` of the message's peak, i.e. probability 0 for any
+    purpose) is floored there instead of at ``1e-308``. The shifts stay ``float64``.
+
+    In ``float32``, entries below the square root of the least normal (:func:`_product_cut`,
+    ``e^-43.7`` of the row's peak) are stored as 0, as are weights that small in the products: a
+    product of two kept values is then never subnormal, and subnormal arithmetic runs ~100×
+    slower. What is dropped is below ``K·e^-43.7 ≈ 1e-16`` of a message's peak — nothing, unless
+    the other factors of a belief favour the state by more than ``e^40``, as the arm model's
+    evidence and priors never do. ``float64`` tables keep every entry (exact, as before)."""
+
+    forward: np.ndarray
+    forward_shift: np.ndarray
+    backward: np.ndarray
+    backward_shift: np.ndarray
+
+
+def _product_cut(dtype: np.dtype | type) -> float:
+    """For single precision, half the log of its least normal: two factors above it never
+    multiply into a subnormal (see :class:`ScaledTable`); ``-inf`` (no cut) for ``float64``."""
+    if np.dtype(dtype) == np.float64:
+        return -np.inf
+    return float(np.log(np.finfo(dtype).tiny)) / 2.0
+
+
+def _scaled_rows(log_table: np.ndarray, dtype: type) -> tuple[np.ndarray, np.ndarray]:
+    shift = log_table.max(axis=1)
+    shift[~np.isfinite(shift)] = 0.0  # a row of -inf: a forbidden source state, all zeros
+    relative = log_table - shift[:, None]
+    scaled = np.exp(relative).astype(dtype, copy=False)
+    scaled[relative < _product_cut(dtype)] = 0.0
+    return scaled, shift
+
+
+def scaled_table(log_table: np.ndarray, dtype: type = np.float64) -> ScaledTable:
+    """The :class:`ScaledTable` of a log pairwise table (``K_i × K_j``), its tables in ``dtype``."""
+    table = np.asarray(log_table, dtype=np.float64)
+    return ScaledTable(*_scaled_rows(table, dtype), *_scaled_rows(table.T, dtype))
 
 
 @dataclass(frozen=True)
@@ -39,11 +91,15 @@ class PairwiseMarkovNetwork:
         Undirected edges ``(i, j)``, each at most once.
     log_pairwise : sequence of ndarray
         Per edge a ``K_i × K_j`` matrix ``log P_ij(s_i, s_j)``, rows indexed by the edge's first node.
+    scaled_pairwise : sequence of ScaledTable, optional
+        Per edge :func:`scaled_table` of its ``log_pairwise`` (loopy sum-product uses them), when
+        the caller keeps them; otherwise they are made on each run.
     """
 
     log_unary: Sequence[np.ndarray]
     edges: Sequence[tuple[int, int]]
     log_pairwise: Sequence[np.ndarray]
+    scaled_pairwise: Sequence[ScaledTable] | None = None
     neighbours: tuple[tuple[int, ...], ...] = field(init=False, repr=False)
     sizes: tuple[int, ...] = field(init=False, repr=False)
     components: tuple[tuple[int, ...], ...] = field(init=False, repr=False)
@@ -54,6 +110,8 @@ class PairwiseMarkovNetwork:
         edges = tuple((int(i), int(j)) for i, j in self.edges)
         if len(edges) != len(pairwise):
             raise ValueError(f"{len(edges)} edges but {len(pairwise)} pairwise matrices")
+        if self.scaled_pairwise is not None and len(self.scaled_pairwise) != len(pairwise):
+            raise ValueError(f"{len(pairwise)} pairwise matrices but {len(self.scaled_pairwise)} scaled")
         seen: set[frozenset[int]] = set()
         neighbours: list[list[int]] = [[] for _ in unary]
         for (i, j), table in zip(edges, pairwise, strict=True):
@@ -74,6 +132,8 @@ class PairwiseMarkovNetwork:
                 raise ValueError(f"node {i} needs a non-empty 1-D evidence vector")
         object.__setattr__(self, "log_unary", unary)
         object.__setattr__(self, "log_pairwise", pairwise)
+        if self.scaled_pairwise is not None:
+            object.__setattr__(self, "scaled_pairwise", tuple(self.scaled_pairwise))
         object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "neighbours", tuple(tuple(n) for n in neighbours))
         object.__setattr__(self, "sizes", tuple(len(u) for u in unary))
@@ -111,7 +171,7 @@ class BeliefPropagationResult:
     iterations: int
     converged: bool
     residual: float
-    log_messages: dict[tuple[int, int], np.ndarray]
+    log_messages: Mapping[tuple[int, int], np.ndarray]
     history: dict[int, np.ndarray]
     mode: Mode
 
@@ -150,43 +210,116 @@ def _send(log_table: np.ndarray, log_input: np.ndarray, mode: Mode) -> np.ndarra
     return _rescale(message)
 
 
+class _PairMessages(Mapping[tuple[int, int], np.ndarray]):
+    """The messages of :func:`_pair_marginals`, each derived when asked for from the beliefs,
+    ``log m_a→b = log b_b − u_b`` (``-inf`` where ``b``'s own evidence forbids the state): exact
+    sum-product on a forest is read through its beliefs, so a run does not pay for messages that
+    few callers look at."""
+
+    def __init__(self, unary: Sequence[np.ndarray], beliefs: Sequence[np.ndarray],
+                 edges: Sequence[tuple[int, int]]) -> None:
+        self._unary, self._beliefs = unary, beliefs
+        self._keys = [key for i, j in edges for key in ((i, j), (j, i))]
+
+    def __getitem__(self, key: tuple[int, int]) -> np.ndarray:
+        if key not in self._keys:
+            raise KeyError(key)
+        unary = self._unary[key[1]]
+        message = np.full(len(unary), -np.inf)
+        return np.subtract(self._beliefs[key[1]], unary, out=message, where=unary > -np.inf)
+
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+
+def _joint_margins(
+    log_i: np.ndarray, log_j: np.ndarray, log_table: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Row and column sums of an edge's joint ``exp(u_i + A_ij + u_j − max)`` (one shared
+    factor), or ``None`` when it has no finite entry."""
+    # ufunc methods called directly: at these sizes the wrappers of .max()/.sum() cost as much
+    # as the arithmetic.
+    joint = np.add(log_table, log_i[:, None])
+    joint += log_j
+    top = np.maximum.reduce(joint, axis=None)
+    if not -np.inf < top < np.inf:
+        return None
+    joint -= top
+    np.exp(joint, out=joint)
+    return np.add.reduce(joint, axis=1), np.add.reduce(joint, axis=0)
+
+
+def _pair_products(
+    log_i: np.ndarray, log_j: np.ndarray, table: ScaledTable
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The same margins from a table given as probabilities (:class:`ScaledTable`), by two
+    matrix-vector products: with ``w = exp(u_i + r − max)`` and ``x = exp(u_j − max)`` the rows
+    are ``w ⊙ (F x)`` and the columns ``x ⊙ (w F)`` — no exp of the ``K_i × K_j`` table. ``None``
+    (take the joint) when the total is near underflow (below ``1e-200``), where the two separate
+    shifts could lose states the joint's single shift keeps."""
+    lead = log_i + table.forward_shift
+    top_i, top_j = np.maximum.reduce(lead), np.maximum.reduce(log_j)
+    if not (-np.inf < top_i < np.inf and -np.inf < top_j < np.inf):
+        return None
+    w = np.exp(lead - top_i)
+    x = np.exp(log_j - top_j)
+    forward = table.forward
+    row = w * (forward @ x.astype(forward.dtype, copy=False))
+    if not np.add.reduce(row) > 1e-200:
+        return None
+    return row, x * (w.astype(forward.dtype, copy=False) @ forward)
+
+
+_PRODUCTS_ABOVE = 4096
+"""Table entries above which a pair's margins are taken by products (:func:`_pair_products`):
+on the detected candidates' ~15 × 80 tables the joint's dozen operations cost less than the
+products' sixteen; on a uniform grid's 400 × 400 the joint's passes over the table dominate."""
+
+
 def _pair_marginals(
     network: PairwiseMarkovNetwork, record: Sequence[int]
 ) -> BeliefPropagationResult | None:
     """Exact sum-product on a forest of single edges and lone nodes (the single-frame arm model:
-    two elbow–wrist pairs), fused into a few array operations per edge.
+    two elbow–wrist pairs), fused into a dozen array operations per edge, in place where it can.
 
     For an edge ``(i, j)`` the two-pass schedule's beliefs are the margins of the edge's joint
     ``P(s_i, s_j) ∝ exp(u_i + A_ij + u_j)``, taken with one max shift: row sums give ``b_i``,
     column sums ``b_j`` (Eq. 14), and the messages follow as ``log m_i→j = log b_j − u_j``
-    (Eq. 13 up to α, left unscaled). The shift keeps the largest entry at 1, so the normaliser
-    is at least 1; entries more than ~745 nats below it underflow to probability 0, which
-    changes no probability by more than ``1e-300``. Where a node's own evidence forbids a state
-    (``u_j = -inf``), the message there is reported as ``-inf``: no belief reads it. Returns
-    ``None`` when the joint has no finite entry, for the general path to report.
+    (Eq. 13 up to α, left unscaled; :class:`_PairMessages`). The shift keeps the largest entry at
+    1, so the normaliser is at least 1; entries more than ~745 nats below it underflow to
+    probability 0, which changes no probability by more than ``1e-300``. A network that carries
+    its tables as probabilities (``scaled_pairwise``) skips the joint: two matrix-vector products
+    per edge (:func:`_pair_products`), ~3× faster on a uniform grid's 400 × 400 tables (below
+    :data:`_PRODUCTS_ABOVE` entries the joint's fewer operations win).
+    Returns ``None`` when the joint has no finite entry, for the general path to report.
     """
     unary = network.log_unary
     beliefs: list[np.ndarray] = [np.empty(0)] * network.n_nodes
-    messages: dict[tuple[int, int], np.ndarray] = {}
+    scaled = network.scaled_pairwise or (None,) * len(network.edges)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for (i, j), table in zip(network.edges, network.log_pairwise, strict=True):
-            joint = table + unary[i][:, None]
-            joint += unary[j]
-            top = joint.max()
-            if not np.isfinite(top):
+        for (i, j), table, probabilities in zip(network.edges, network.log_pairwise, scaled,
+                                                strict=True):
+            margins = None
+            if probabilities is not None and table.size > _PRODUCTS_ABOVE:
+                margins = _pair_products(unary[i], unary[j], probabilities)
+            if margins is None:
+                margins = _joint_margins(unary[i], unary[j], table)
+            if margins is None:
                 return None
-            joint = np.exp(joint - top, out=joint)
-            row, column = joint.sum(axis=1), joint.sum(axis=0)
-            log_total = np.log(row.sum())
-            beliefs[i], beliefs[j] = np.log(row) - log_total, np.log(column) - log_total
-            for a, b in ((i, j), (j, i)):
-                message = np.full(len(unary[b]), -np.inf)
-                messages[(a, b)] = np.subtract(beliefs[b], unary[b], out=message,
-                                               where=unary[b] > -np.inf)
+            row, column = margins
+            log_total = math.log(np.add.reduce(row))
+            beliefs[i] = np.log(row)
+            beliefs[i] -= log_total
+            beliefs[j] = np.log(column)
+            beliefs[j] -= log_total
         for component in network.components:
             if len(component) == 1:
                 beliefs[component[0]] = _normalise(unary[component[0]])
     history = {i: np.exp(np.stack([_normalise(unary[i]), beliefs[i]])) for i in record}
+    messages = _PairMessages(unary, beliefs, network.edges)
     return BeliefPropagationResult(beliefs, 1, True, 0.0, messages, history, "sum")
 
 
@@ -343,9 +476,8 @@ def belief_propagation_many(
     networks of the same graph and state-set sizes — one window under each view's priors — in one
     set of array operations, so the per-operation cost is paid once for all of them.
 
-    They iterate together until every one has converged (a network that converged earlier only
-    settles further), so each result reports the shared iteration count; its beliefs agree with
-    a separate run to within the tolerance.
+    Each network leaves the batch when it converges, so each result reports its own iteration
+    count and agrees with a separate run to rounding.
     """
     if not networks:
         return []
@@ -452,68 +584,56 @@ def _normalise_rows(log_values: np.ndarray) -> np.ndarray:
     return log_values - (top + np.log(np.exp(log_values - top).sum(axis=-1, keepdims=True)))
 
 
-def _stacked_tables(
-    networks: Sequence[PairwiseMarkovNetwork], width: int, mode: Mode
-) -> tuple[np.ndarray, np.ndarray]:
-    """Every directed edge's table of every network, ``V × 2E × width × width`` (rows: source
-    states; edge ``e`` then the reverses), and the row maxima.
-
-    For ``sum`` the tables are ``exp(A − r)`` with ``r`` the row maxima: no row underflows and no
-    exp is taken per iteration (``Σ_i exp(v_i + A_ij) = Σ_i exp(v_i + r_i) exp(A_ij − r_i)``);
-    padded entries are 0, so a padded state neither sends nor receives. For ``max`` they are the
-    log tables with ``-inf`` padding. One stack for all edges makes the preparation a handful of
-    array operations whatever the number of edges.
-    """
+def _log_stack(
+    networks: Sequence[PairwiseMarkovNetwork], width: int, order: np.ndarray
+) -> np.ndarray:
+    """Max-product's tables: every directed edge's log table of every network in ``order`` (edge
+    ``e < E`` as given, ``e ≥ E`` the reverse of ``e − E``), ``V × len(order) × width × width``
+    (rows: source states), padded with ``-inf`` so that a padded state neither sends nor receives."""
     edges = len(networks[0].edges)
-    stack = np.full((len(networks), 2 * edges, width, width), -np.inf)
+    stack = np.full((len(networks), len(order), width, width), -np.inf)
     for v, network in enumerate(networks):
-        for e, table in enumerate(network.log_pairwise):
-            stack[v, e, : table.shape[0], : table.shape[1]] = table
-    stack[:, edges:] = stack[:, :edges].transpose(0, 1, 3, 2)
-    if mode == "max":
-        return stack, np.zeros(stack.shape[:3])
-    row_max = stack.max(axis=3)
-    row_max[~np.isfinite(row_max)] = 0.0
-    stack -= row_max[..., None]
-    return np.exp(stack, out=stack), row_max
+        for position, e in enumerate(order.tolist()):
+            table = network.log_pairwise[e % edges]
+            table = table if e < edges else table.T
+            stack[v, position, : table.shape[0], : table.shape[1]] = table
+    return stack
+
+
+def _scaled_tables(
+    networks: Sequence[PairwiseMarkovNetwork], order: np.ndarray
+) -> tuple[list[list[np.ndarray]], list[list[np.ndarray]]]:
+    """Sum-product's tables: per network, every directed edge's scaled table and its row shifts
+    (:class:`ScaledTable`) in ``order`` (edge ``e < E`` forward, ``e ≥ E`` backward), at its own
+    size; the network's own when it carries them."""
+    tables, shifts = [], []
+    for network in networks:
+        scaled = network.scaled_pairwise or [scaled_table(t) for t in network.log_pairwise]
+        oriented = [(s.forward, s.forward_shift) for s in scaled]
+        oriented += [(s.backward, s.backward_shift) for s in scaled]
+        tables.append([oriented[e][0] for e in order.tolist()])
+        shifts.append([oriented[e][1] for e in order.tolist()])
+    return tables, shifts
+
+
+def _padded(arrays: list[list[np.ndarray]], width: int) -> np.ndarray:
+    """``V × N × width (× width)`` zeros (of the arrays' dtype) with each array in its corner."""
+    first = arrays[0][0]
+    out = np.zeros((len(arrays), len(arrays[0]), *(width,) * first.ndim), dtype=first.dtype)
+    for v, row in enumerate(arrays):
+        if first.ndim == 1:
+            for k, array in enumerate(row):
+                out[v, k, : len(array)] = array
+            continue
+        for k, array in enumerate(row):
+            rows, columns = array.shape
+            out[v, k, :rows, :columns] = array
+    return out
 
 
 _STACK_LIMIT = 128
-"""Above this many states per node, tables are not stacked per batch (copying and exponentiating
-the padded stack, twice for the sequential sweep, costs more than the per-edge calls it saves)."""
-
-
-def _edge_tables(
-    networks: Sequence[PairwiseMarkovNetwork], width: int
-) -> tuple[list[list[np.ndarray]], np.ndarray]:
-    """Per directed edge (edge ``e``, then the reverses) and network, the sum-product table as a
-    scaled ``exp``, at its own size, and the log scale of each of its rows (``V × 2E × width``).
-
-    One ``exp(A − max A)`` serves both directions (the reverse is its transpose, a view) when no
-    finite entry lies more than 700 nats below the maximum, so nothing underflows; otherwise each
-    direction is scaled per row as in :func:`_stacked_tables`.
-    """
-    edges = len(networks[0].edges)
-    tables: list[list[np.ndarray]] = [[] for _ in range(2 * edges)]
-    row_max = np.zeros((len(networks), 2 * edges, width))
-    for v, network in enumerate(networks):
-        for e, table in enumerate(network.log_pairwise):
-            rows, columns = table.shape
-            top = float(table.max())
-            finite = np.isfinite(table)
-            if np.isfinite(top) and top - np.min(table, where=finite, initial=top) < 700.0:
-                scaled = np.exp(table - top)
-                tables[e].append(scaled)
-                tables[e + edges].append(scaled.T)
-                row_max[v, e, :rows] = top
-                row_max[v, e + edges, :columns] = top
-                continue
-            for directed, oriented in ((e, table), (e + edges, table.T)):
-                shift = oriented.max(axis=1)
-                shift[~np.isfinite(shift)] = 0.0
-                tables[directed].append(np.exp(oriented - shift[:, None]))
-                row_max[v, directed, : len(shift)] = shift
-    return tables, row_max
+"""Above this many states per node, tables are not stacked per batch (copying the padded stack
+costs more than the per-edge matrix-vector products it saves)."""
 
 
 def _batched(
@@ -532,8 +652,7 @@ def _batched(
     levels (:func:`_sweep_batches`), each level reading the messages the levels before it wrote.
     The graph's layout (:class:`_Plan`) is cached per shape, and everything per batch that does
     not change between iterations (the source's evidence, the stacked tables) is gathered once.
-    Networks iterate together until every one has converged (extra sweeps only settle the
-    others further), so they share one iteration count.
+    A network leaves the batch once it has converged, so each stops where a separate run would.
 
     States are padded to the largest ``K``: a padded state has evidence ``-inf`` (so it sends
     nothing) and its table rows and columns are 0, so it receives nothing either. Messages are
@@ -542,8 +661,10 @@ def _batched(
     source state's scaled row peaks at 1: bounded without a per-message normalisation. An
     iteration is then about ten array operations per batch (Eq. 13 for a whole batch of
     ``(i, j)`` of every network at once; Eq. 14 at the end). Above :data:`_STACK_LIMIT` states
-    (uniform candidates) the matrix-vector products run per edge on unpadded tables
-    (:func:`_edge_tables`), the rest of a batch still at once.
+    (uniform candidates) the products run per table on unpadded tables, one product for all the
+    messages of a batch that share a table (:func:`_shared_products`), the rest of a batch still
+    at once. Sum-product's tables are the networks' :class:`ScaledTable` s (made
+    here for a network that does not carry them), laid out in update order.
     """
     first = networks[0]
     for other in networks[1:]:
@@ -558,30 +679,44 @@ def _batched(
         for i, u in enumerate(network.log_unary):
             unary[v, i, : len(u)] = u
     messages = np.zeros((views, count + 1, width))  # the last row is the pad: log 1
-
-    def beliefs_of(nodes: np.ndarray) -> np.ndarray:
-        return _normalise_rows(unary[:, nodes] + messages[:, plan.into[nodes]].sum(axis=2))
-
+    directed = list(zip(plan.src.tolist(), plan.dst.tolist(), strict=True))
     recorded = np.array(record, dtype=np.int64)
-    history: list[np.ndarray] = []
+
+    def beliefs_of(log_unary: np.ndarray, log_messages: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        return _normalise_rows(log_unary[:, nodes] + log_messages[:, plan.into[nodes]].sum(axis=2))
+
+    # Per network: beliefs of the recorded nodes before the first iteration and after each one.
+    history: list[list[np.ndarray]] = [[] for _ in range(views)]
     if len(recorded):
-        history.append(beliefs_of(recorded))
-    iterations, residual = 0, np.zeros(views)
+        history = [[b] for b in beliefs_of(unary, messages, recorded)]
+    iterations, residual = np.zeros(views, dtype=np.int64), np.zeros(views)
     if count:
         order = np.concatenate(plan.batches)
         bounds = np.cumsum([0, *(len(b) for b in plan.batches)]).tolist()
         per_edge = mode == "sum" and width > _STACK_LIMIT
-        if per_edge:
-            edge_tables, row_max = _edge_tables(networks, width)
-            tables = [[edge_tables[e] for e in b.tolist()] for b in plan.batches]
-            base = unary[:, plan.src[order]] + row_max[:, order]
+        spans = list(zip(bounds, bounds[1:], strict=False))
+        # Laid out in update order, each batch's tables are a contiguous slice.
+        if mode == "max":
+            stacked = _log_stack(networks, width, order)
+            row_max = np.zeros(stacked.shape[:3])
+            dtype = np.dtype(np.float64)
         else:
-            stacked, row_max = _stacked_tables(networks, width, mode)
-            if schedule != "flooding":
-                # Laid out in update order (one gather), each batch's tables are a contiguous slice.
-                stacked, row_max = stacked[:, order], row_max[:, order]
-            tables = [stacked[:, lo:hi] for lo, hi in zip(bounds, bounds[1:], strict=False)]
-            base = unary[:, plan.src[order]] + row_max  # the source's evidence, shifted per row
+            scaled, shifts = _scaled_tables(networks, order)
+            row_max = _padded(shifts, width)
+            dtypes = {t.dtype for tables in scaled for t in tables}
+            dtype = np.result_type(*dtypes)
+            if len(dtypes) > 1:
+                scaled = [[t.astype(dtype, copy=False) for t in tables] for tables in scaled]
+        tiny, cut = np.finfo(dtype).tiny, _product_cut(dtype)  # the products' floors (ScaledTable)
+        single = cut > -np.inf
+        if per_edge:
+            tables = [_shared_products([[scaled[v][k] for v in range(views)] for k in range(lo, hi)])
+                      for lo, hi in spans]
+        else:
+            if mode == "sum":
+                stacked = _padded(scaled, width)
+            tables = [stacked[:, lo:hi] for lo, hi in spans]
+        base = unary[:, plan.src[order]] + row_max  # the source's evidence, shifted per row
         dst_real = real[plan.dst]
         steps = [(b, list(others.T), base[:, lo:hi], table, dst_real[b])
                  for b, others, lo, hi, table
@@ -594,59 +729,107 @@ def _batched(
             p = np.where(dst_real, np.exp(log_messages), 0.0)
             return p / p.sum(axis=2, keepdims=True)
 
-        while iterations < max_iterations and not np.all(residual < tolerance):
-            start = probabilities(messages[:, :count])
+        # The networks still iterating: a network that converged leaves the batch, so each stops
+        # where a separate run would, and the rest iterate on smaller arrays.
+        active, working, active_unary = np.arange(views), messages, unary
+        while len(active) and iterations[active[0]] < max_iterations:
+            start = probabilities(working[:, :count])
             for batch, others, source, table, live in steps:
                 # One gather per neighbour column is cheaper than a 3-D gather and a sum.
-                inputs = source + messages[:, others[0]]
+                inputs = source + working[:, others[0]]
                 for column in others[1:]:
-                    inputs += messages[:, column]
+                    inputs += working[:, column]
                 inputs -= inputs.max(axis=2, keepdims=True)  # a node with no state: NaN, caught below
                 if per_edge:
-                    weights, summed = np.exp(inputs), np.zeros_like(inputs)
-                    for k, matrices in enumerate(table):
-                        for v, matrix in enumerate(matrices):
-                            rows, columns = matrix.shape
-                            summed[v, k, :columns] = weights[v, k, :rows] @ matrix
-                    new = np.log(np.maximum(summed, _TINY))
+                    weights = np.exp(inputs, dtype=dtype)
+                    if single:
+                        weights[inputs < cut] = 0.0
+                    summed = np.zeros_like(weights)
+                    for matrix, vs, ks in table:
+                        rows, columns = matrix.shape
+                        summed[vs, ks, :columns] = weights[vs, ks, :rows] @ matrix
+                    new = np.log(np.maximum(summed, tiny))
                 elif mode == "sum":
-                    summed = np.matmul(np.exp(inputs)[:, :, None, :], table)[:, :, 0, :]
-                    new = np.log(np.maximum(summed, _TINY))
+                    weights = np.exp(inputs, dtype=dtype)
+                    if single:
+                        weights[inputs < cut] = 0.0
+                    summed = np.matmul(weights[:, :, None, :], table)[:, :, 0, :]
+                    new = np.log(np.maximum(summed, tiny))
                 else:
                     new = np.maximum((table + inputs[..., None]).max(axis=2), floor)
                 if damping:
                     # Mixed as probabilities, both normalised over the real states to a peak of 1.
-                    old = np.where(live, messages[:, batch], -np.inf)
+                    old = np.where(live, working[:, batch], -np.inf)
                     new = np.where(live, new, -np.inf)
                     new = np.logaddexp(keep_new + new - new.max(axis=2, keepdims=True),
                                        keep_old + old - old.max(axis=2, keepdims=True))
                     new[:, ~live] = 0.0
-                messages[:, batch] = new
-            change = np.abs(probabilities(messages[:, :count]) - start)
-            residual = change.reshape(views, -1).max(axis=1)
-            if not np.all(np.isfinite(residual)):
+                working[:, batch] = new
+            change = np.abs(probabilities(working[:, :count]) - start)
+            now = change.reshape(len(active), -1).max(axis=1)
+            if not np.all(np.isfinite(now)):
                 raise ValueError("a node has no state with non-zero probability")
-            iterations += 1
+            residual[active] = now
+            iterations[active] += 1
             if len(recorded):
-                history.append(beliefs_of(recorded))
+                for v, beliefs in zip(active.tolist(), beliefs_of(active_unary, working, recorded),
+                                      strict=True):
+                    history[v].append(beliefs)
+            going = now >= tolerance
+            if not going.all():
+                messages[active] = working
+                active, working, active_unary = active[going], working[going], active_unary[going]
+                steps = [(b, others, source[going], _kept(table, going), live)
+                         for b, others, source, table, live in steps]
+        messages[active] = working
         peak = np.where(dst_real, messages[:, :count], -np.inf).max(axis=2, keepdims=True)
         messages[:, :count] -= peak
-    beliefs = beliefs_of(np.arange(n))
-    steps_kept = np.stack(history, axis=1) if history else None  # V × iterations+1 × R × K
+    beliefs = beliefs_of(unary, messages, np.arange(n))
     results = []
     for v in range(views):
-        log_messages = {
-            (s, d): messages[v, e, : first.sizes[d]].copy()
-            for e, (s, d) in enumerate(zip(plan.src.tolist(), plan.dst.tolist(), strict=True))
-        }
-        kept = {} if steps_kept is None else {
-            int(i): np.exp(steps_kept[v, :, r, : sizes[i]]) for r, i in enumerate(recorded)
-        }
+        log_messages = {(s, d): messages[v, e, : first.sizes[d]].copy()
+                        for e, (s, d) in enumerate(directed)}
+        kept = np.stack(history[v]) if len(recorded) else None  # iterations+1 × R × K
         results.append(BeliefPropagationResult(
-            [beliefs[v, i, : sizes[i]] for i in range(n)], iterations,
-            bool(residual[v] < tolerance) or not count, float(residual[v]), log_messages, kept, mode,
+            [beliefs[v, i, : sizes[i]] for i in range(n)], int(iterations[v]) if count else 0,
+            bool(residual[v] < tolerance) or not count, float(residual[v]), log_messages,
+            {} if kept is None else {int(i): np.exp(kept[:, r, : sizes[i]])
+                                     for r, i in enumerate(recorded)},
+            mode,
         ))
     return results
+
+
+ProductGroups = list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def _shared_products(matrices: list[list[np.ndarray]]) -> ProductGroups:
+    """A batch's per-edge tables (``matrices[k][v]``: edge ``k`` of the batch, network ``v``) as
+    groups ``(matrix, networks, edges)`` of the messages that multiply by the same table object:
+    each group is one matrix product, so a table streams from memory once per batch. Temporal
+    links do not depend on the view's priors, and a uniform grid gives all four joints one link
+    table: twelve messages of a batch can share one product."""
+    groups: dict[int, tuple[np.ndarray, list[int], list[int]]] = {}
+    for k, per_network in enumerate(matrices):
+        for v, matrix in enumerate(per_network):
+            group = groups.setdefault(id(matrix), (matrix, [], []))
+            group[1].append(v)
+            group[2].append(k)
+    return [(matrix, np.array(vs), np.array(ks)) for matrix, vs, ks in groups.values()]
+
+
+def _kept(table: np.ndarray | ProductGroups, going: np.ndarray) -> np.ndarray | ProductGroups:
+    """A batch's tables for the networks still iterating (a stack, or product groups with the
+    networks renumbered)."""
+    if isinstance(table, np.ndarray):
+        return table[going]
+    renumber = np.cumsum(going) - 1
+    kept = []
+    for matrix, vs, ks in table:
+        keep = going[vs]
+        if keep.any():
+            kept.append((matrix, renumber[vs[keep]], ks[keep]))
+    return kept
 
 
 def map_configuration(network: PairwiseMarkovNetwork, result: BeliefPropagationResult) -> np.ndarray:

@@ -196,6 +196,23 @@ def limb_pixel_counts(
     return counts
 
 
+def limb_band_contrast(
+    sums: MotionPixelSums | np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    width: float,
+    max_length: float = np.inf,
+) -> np.ndarray:
+    """Set pixels inside each limb rectangle less those in the two flanking strips of its width
+    on either side, per the limb's area: a limb is a band of the mask, a torso a blob that fills the
+    flanks as well. ``Ka × Kb`` floats; pairs longer than ``max_length`` give 0."""
+    if not isinstance(sums, MotionPixelSums):
+        sums = MotionPixelSums.from_mask(sums)
+    inside = limb_pixel_counts(sums, starts, ends, width, max_length)
+    with_flanks = limb_pixel_counts(sums, starts, ends, 3.0 * width, max_length)
+    return inside - (with_flanks - inside) / 2.0
+
+
 def limb_pixel_counts_brute_force(
     mask: np.ndarray,
     starts: np.ndarray,

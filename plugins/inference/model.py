@@ -25,14 +25,26 @@ import numpy as np
 from plugins.inference.bp import (
     BeliefPropagationResult,
     PairwiseMarkovNetwork,
+    ScaledTable,
     belief_propagation,
+    belief_propagation_many,
     map_configuration,
+    scaled_table,
 )
-from plugins.inference.limb_evidence import MotionPixelSums, limb_pixel_counts, log_limb_likelihood
+from plugins.inference.limb_evidence import (
+    MotionPixelSums,
+    limb_band_contrast,
+    limb_pixel_counts,
+    log_limb_likelihood,
+)
 from plugins.inference.priors import ArmPriors, PersonFrame
 
 STATE_JOINTS: tuple[str, ...] = ("elbow_l", "elbow_r", "wrist_l", "wrist_r")
 """The state nodes of one frame, in node order."""
+
+LOOPY_TABLE_DTYPE = np.float32
+"""Precision of the window's sum-product products (bp.ScaledTable): single precision is ~4× faster
+and changes beliefs by ~1e-7, far below the 1e-4 stopping tolerance."""
 
 SIDES: tuple[str, ...] = ("l", "r")
 
@@ -46,6 +58,16 @@ class EvidenceParams:
 
     ``logistic_scale`` and ``logistic_offset`` are Eq. (5)'s ``C`` and offset, as motion-pixel
     counts divided by the squared unit, so that the same values hold at any image scale.
+
+    The wrists' own evidence is the paper's hand detector: ``wrist_skin`` is the log-odds of a
+    wrist candidate that is a skin blob (a hand) over one found by motion alone, and
+    ``wrist_separation`` the log penalty of two wrists within :data:`HAND_SPAN` of each other —
+    one hand cannot be both.
+
+    Where a frame comes with a foreground mask (a still camera's silhouette), each limb also gets
+    ``foreground_weight`` × the log logistic (scale ``foreground_scale``, per unit²) of its band
+    contrast in that mask (:func:`~plugins.inference.limb_evidence.limb_band_contrast`): the
+    evidence of a limb that does not move.
     """
 
     limb_width: float = 0.25
@@ -53,17 +75,29 @@ class EvidenceParams:
     max_lower_arm: float = 1.2
     logistic_scale: float = 0.05
     logistic_offset: float = 0.1
+    wrist_skin: float = 10.0
+    wrist_separation: float = 3.0
+    foreground_weight: float = 1.0
+    foreground_scale: float = 0.02
+
+
+HAND_SPAN = 0.3
+"""Shoulder widths: about a hand's length, the closest two wrists' centres come without touching."""
 
 
 @dataclass
 class FrameObservation:
     """One frame's input to the model: candidate positions (pixels, ``K × 2``) of the four state
-    joints, the shoulder-girdle candidates of each side, and the motion-energy image."""
+    joints, the shoulder-girdle candidates of each side (best first) with their prior scores in
+    (0, 1], the motion-energy image, and per wrist which of its candidates are skin-blob hands."""
 
     frame: int
     candidates: dict[str, np.ndarray]
     shoulders: dict[str, np.ndarray]
     energy: MotionPixelSums
+    shoulder_scores: dict[str, np.ndarray] = field(default_factory=dict)
+    hands: dict[str, np.ndarray] = field(default_factory=dict)
+    foreground: MotionPixelSums | None = None
 
     @property
     def person(self) -> PersonFrame:
@@ -79,10 +113,17 @@ class FrameEvidence:
     params: EvidenceParams
     log_upper: dict[str, np.ndarray]  # side → K_elbow, log P(x_upper | shoulder, elbow)
     log_lower: dict[str, np.ndarray]  # side → K_elbow × K_wrist, log P(x_lower | elbow, wrist)
+    log_hand: dict[str, np.ndarray]  # side → K_wrist, log-odds of the wrist candidate being a hand
+    log_wrist_pair: np.ndarray  # K_wrist_l × K_wrist_r, the two wrists' separation term
     # The frame's network terms under each view's priors and its temporal links to the frames
     # after it, filled by arm_network: a sliding window meets each frame up to `window` times.
     factors: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = field(default_factory=dict)
     links: dict[tuple[int, float], list[np.ndarray]] = field(default_factory=dict)
+    # The same tables as loopy sum-product multiplies by them (bp.ScaledTable), keyed like the two
+    # above: exponentiating a window's tables costs more than its BP iterations.
+    scaled_lower: dict[int, list[ScaledTable]] = field(default_factory=dict)
+    scaled_links: dict[tuple[int, float], list[ScaledTable]] = field(default_factory=dict)
+    scaled_wrist_pair: ScaledTable | None = None
 
     @property
     def person(self) -> PersonFrame:
@@ -95,14 +136,23 @@ def _log_likelihood(counts: np.ndarray, unit: float, params: EvidenceParams) -> 
     )
 
 
+def _foreground_log_likelihood(contrast: np.ndarray, unit: float, params: EvidenceParams) -> np.ndarray:
+    return params.foreground_weight * log_limb_likelihood(
+        contrast / unit**2, scale=params.foreground_scale
+    )
+
+
 def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> FrameEvidence:
     """Count motion pixels in every upper-arm and lower-arm rectangle of the frame's candidates and
-    map them through Eq. (5)."""
+    map them through Eq. (5), adding the foreground's band contrast when the frame has one; score
+    each wrist candidate by whether it is a hand, and each pair of wrists by their separation."""
     unit = observation.person.unit
     width = params.limb_width * unit
-    log_upper, log_lower = {}, {}
+    log_upper, log_lower, log_hand = {}, {}, {}
     for side in SIDES:
         elbows, wrists = observation.candidates[f"elbow_{side}"], observation.candidates[f"wrist_{side}"]
+        hands = observation.hands.get(f"wrist_{side}", np.zeros(len(wrists), dtype=bool))
+        log_hand[side] = params.wrist_skin * hands.astype(np.float64)
         upper = limb_pixel_counts(
             observation.energy, observation.shoulders[side][:1], elbows, width,
             params.max_upper_arm * unit,
@@ -112,7 +162,21 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         )
         log_upper[side] = _log_likelihood(upper, unit, params)
         log_lower[side] = _log_likelihood(lower, unit, params)
-    return FrameEvidence(observation, params, log_upper, log_lower)
+        if observation.foreground is not None and params.foreground_weight > 0:
+            upper_band = limb_band_contrast(
+                observation.foreground, observation.shoulders[side][:1], elbows, width,
+                params.max_upper_arm * unit,
+            )[0]
+            lower_band = limb_band_contrast(
+                observation.foreground, elbows, wrists, width, params.max_lower_arm * unit
+            )
+            log_upper[side] = log_upper[side] + _foreground_log_likelihood(upper_band, unit, params)
+            log_lower[side] = log_lower[side] + _foreground_log_likelihood(lower_band, unit, params)
+    gap = np.linalg.norm(
+        observation.candidates["wrist_l"][:, None] - observation.candidates["wrist_r"][None], axis=2
+    )
+    log_wrist_pair = np.where(gap < HAND_SPAN * unit, -params.wrist_separation, 0.0)
+    return FrameEvidence(observation, params, log_upper, log_lower, log_hand, log_wrist_pair)
 
 
 def frame_factors(
@@ -136,7 +200,7 @@ def frame_factors(
         terms[elbow] = (
             evidence.log_upper[side] + prior_upper - priors.log_marginal(elbow, normalised[elbow])
         )
-        terms[wrist] = np.zeros(len(normalised[wrist]))
+        terms[wrist] = evidence.log_hand[side]
         lower.append(
             evidence.log_lower[side]
             + priors.log_pair((elbow, wrist), normalised[elbow], normalised[wrist])
@@ -154,25 +218,56 @@ def temporal_links(
     if key in before.links:
         return before.links[key]
     sigma = temporal_sigma * (before.person.unit + after.person.unit) / 2.0
-    links = []
+    links: list[np.ndarray] = []
+    pairs: list[tuple[np.ndarray, np.ndarray]] = []
     for name in STATE_JOINTS:
-        delta = before.observation.candidates[name][:, None, :] - after.observation.candidates[name][None]
+        pair = before.observation.candidates[name], after.observation.candidates[name]
+        # Joints with the same candidates (a uniform grid: all four) share one table.
+        same = next((k for k, (a, b) in enumerate(pairs)
+                     if np.array_equal(a, pair[0]) and np.array_equal(b, pair[1])), None)
+        pairs.append(pair)
+        if same is not None:
+            links.append(links[same])
+            continue
+        delta = pair[0][:, None, :] - pair[1][None]
         links.append(-np.einsum("abk,abk->ab", delta, delta) / (2.0 * sigma**2))
     before.links[key] = links
     return links
 
 
+def _scaled_links(
+    before: FrameEvidence, after: FrameEvidence, temporal_sigma: float
+) -> list[ScaledTable]:
+    """:func:`temporal_links` as :class:`~plugins.inference.bp.ScaledTable` s, made once per
+    frame pair (and once per distinct table)."""
+    key = (after.observation.frame, temporal_sigma)
+    if key not in before.scaled_links:
+        links = temporal_links(before, after, temporal_sigma)
+        made: dict[int, ScaledTable] = {}
+        for link in links:
+            if id(link) not in made:
+                made[id(link)] = scaled_table(link, LOOPY_TABLE_DTYPE)
+        before.scaled_links[key] = [made[id(link)] for link in links]
+    return before.scaled_links[key]
+
+
 def arm_network(
-    evidences: Sequence[FrameEvidence], priors: ArmPriors, temporal_sigma: float = 0.25
+    evidences: Sequence[FrameEvidence],
+    priors: ArmPriors,
+    temporal_sigma: float = 0.25,
+    *,
+    scaled: bool = False,
 ) -> PairwiseMarkovNetwork:
     """The Markov network of a window of frames (one frame: the single-frame model).
 
     Node ``4·t + k`` is joint ``STATE_JOINTS[k]`` of the ``t``-th frame. ``temporal_sigma`` is Eq.
-    (12)'s ``σ`` in shoulder widths (of the two frames' mean unit).
+    (12)'s ``σ`` in shoulder widths (of the two frames' mean unit). ``scaled``: the network also
+    carries its tables as loopy sum-product uses them, cached per frame like the tables.
     """
     unary: list[np.ndarray] = []
     edges: list[tuple[int, int]] = []
     pairwise: list[np.ndarray] = []
+    scaled_pairwise: list[ScaledTable] = []
     for t, evidence in enumerate(evidences):
         base = 4 * t
         terms, lower = frame_factors(evidence, priors)
@@ -181,11 +276,26 @@ def arm_network(
             edges.append((base + STATE_JOINTS.index(f"elbow_{side}"),
                           base + STATE_JOINTS.index(f"wrist_{side}")))
             pairwise.append(lower[k])
+        if scaled:
+            key = id(priors)
+            if key not in evidence.scaled_lower:
+                evidence.scaled_lower[key] = [scaled_table(table, LOOPY_TABLE_DTYPE) for table in lower]
+            scaled_pairwise.extend(evidence.scaled_lower[key])
+        # Without a pair of wrists closer than a hand the edge would be constant: leave it out.
+        if np.any(evidence.log_wrist_pair):
+            edges.append((base + STATE_JOINTS.index("wrist_l"), base + STATE_JOINTS.index("wrist_r")))
+            pairwise.append(evidence.log_wrist_pair)
+            if scaled:
+                if evidence.scaled_wrist_pair is None:
+                    evidence.scaled_wrist_pair = scaled_table(evidence.log_wrist_pair, LOOPY_TABLE_DTYPE)
+                scaled_pairwise.append(evidence.scaled_wrist_pair)
         if t > 0:
             for k, link in enumerate(temporal_links(evidences[t - 1], evidence, temporal_sigma)):
                 edges.append((base - 4 + k, base + k))
                 pairwise.append(link)
-    return PairwiseMarkovNetwork(unary, edges, pairwise)
+            if scaled:
+                scaled_pairwise.extend(_scaled_links(evidences[t - 1], evidence, temporal_sigma))
+    return PairwiseMarkovNetwork(unary, edges, pairwise, scaled_pairwise if scaled else None)
 
 
 Inference = Literal["marginal", "map"]
@@ -216,7 +326,8 @@ def refine_shoulders(
 ) -> dict[str, np.ndarray]:
     """Pick each side's shoulder among its girdle candidates given the chosen elbow (§4.1.2: "after
     inference ... optimize positions of shoulders, based on estimated position of elbows"): the
-    candidate whose upper arm to that elbow has the most likely evidence times prior."""
+    candidate whose upper arm to that elbow has the most likely evidence times prior, times the
+    girdle hypothesis' own prior score — a wrong elbow must not drag a sound girdle along."""
     obs, person, params = evidence.observation, evidence.person, evidence.params
     refined = {}
     for side in SIDES:
@@ -232,30 +343,40 @@ def refine_shoulders(
         prior = priors.log_pair(
             (f"shoulder_{side}", f"elbow_{side}"), person.normalise(shoulders), person.normalise(elbow)
         )[:, 0]
-        refined[side] = shoulders[int(np.argmax(_log_likelihood(counts, person.unit, params) + prior))]
+        hypothesis = np.log(obs.shoulder_scores.get(side, np.ones(len(shoulders))))
+        refined[side] = shoulders[
+            int(np.argmax(_log_likelihood(counts, person.unit, params) + prior + hypothesis))
+        ]
     return refined
 
 
 def _run(
-    network: PairwiseMarkovNetwork,
+    networks: Sequence[PairwiseMarkovNetwork],
     inference: Inference,
     record: Sequence[int],
     loopy_schedule: LoopySchedule,
     max_iterations: int,
     tolerance: float,
     damping: float,
-) -> tuple[BeliefPropagationResult, np.ndarray]:
-    schedule = "tree" if network.is_forest() else loopy_schedule
+) -> list[tuple[BeliefPropagationResult, np.ndarray]]:
+    """BP on one window under every view's priors (same graph and state sets): a single frame is a
+    forest, solved exactly per view; a loopy window runs all views in one batched call."""
     mode = "max" if inference == "map" else "sum"
-    result = belief_propagation(
-        network, mode=mode, schedule=schedule, max_iterations=max_iterations,
-        tolerance=tolerance, damping=damping, record=record,
-    )
-    if mode == "max":
-        states = map_configuration(network, result)
+    if networks[0].is_forest():
+        results = [belief_propagation(n, mode=mode, schedule="tree", record=record) for n in networks]
     else:
-        states = np.array([int(np.argmax(b)) for b in result.log_beliefs])
-    return result, states
+        results = belief_propagation_many(
+            networks, mode=mode, schedule=loopy_schedule, max_iterations=max_iterations,
+            tolerance=tolerance, damping=damping, record=record,
+        )
+    runs = []
+    for network, result in zip(networks, results, strict=True):
+        if mode == "max":
+            states = map_configuration(network, result)
+        else:
+            states = np.array([int(np.argmax(b)) for b in result.log_beliefs])
+        runs.append((result, states))
+    return runs
 
 
 def infer_arms(
@@ -287,7 +408,9 @@ def infer_arms(
         ``map``: max-product, the jointly most probable configuration.
     schedule, max_iterations, tolerance, damping
         Loopy BP controls (:func:`~plugins.inference.bp.belief_propagation`); a single frame is a
-        forest and gets one exact two-pass sweep.
+        forest and gets one exact two-pass sweep. All views' windows run in one batched call
+        (:func:`~plugins.inference.bp.belief_propagation_many`), each stopping at its own
+        convergence.
 
     Returns
     -------
@@ -298,18 +421,15 @@ def infer_arms(
     if not priors_by_view:
         raise ValueError("infer_arms needs the priors of at least one view")
     record = [4 * output_index + k for k in range(4)]
-    best: tuple[float, str, BeliefPropagationResult, np.ndarray, ArmPriors] | None = None
-    scores: dict[str, float] = {}
-    for view, priors in priors_by_view.items():
-        network = arm_network(evidences, priors, temporal_sigma)
-        result, states = _run(
-            network, inference, record, schedule, max_iterations, tolerance, damping
-        )
-        scores[view] = network.log_score(states)
-        if best is None or scores[view] > best[0]:
-            best = (scores[view], view, result, states, priors)
-    assert best is not None
-    _, view, result, states, priors = best
+    views = list(priors_by_view)
+    loopy = len(evidences) > 1
+    networks = [arm_network(evidences, priors_by_view[view], temporal_sigma,
+                            scaled=loopy and inference == "marginal") for view in views]
+    runs = _run(networks, inference, record, schedule, max_iterations, tolerance, damping)
+    scores = {view: network.log_score(states)
+              for view, network, (_, states) in zip(views, networks, runs, strict=True)}
+    best = max(range(len(views)), key=lambda v: (scores[views[v]], -v))  # ties: the first view
+    view, priors, (result, states) = views[best], priors_by_view[views[best]], runs[best]
     evidence = evidences[output_index]
     candidates = evidence.observation.candidates
     chosen = {name: int(states[record[k]]) for k, name in enumerate(STATE_JOINTS)}

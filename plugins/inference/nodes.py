@@ -20,6 +20,7 @@ from plugins.inference.model import (
 )
 from plugins.inference.priors import VIEWS, ArmPriors, default_prior_paths
 from plugins.messages import Candidates, Joint2D, JointCandidates, Mask, Person2D, Pose2D, ViewLabel
+from plugins.messages.candidates import HAND_SCORE
 from plugins.messages.inference import BeliefHistory, Beliefs, JointBelief
 from workbench import Context, Input, InputError, Kind, Node, Output, Window
 
@@ -36,15 +37,29 @@ class ArmInferenceParams(BaseModel):
     limb_width: float = Field(0.25, gt=0, description="cardboard limb width, shoulder widths")
     max_upper_arm: float = Field(1.2, gt=0, description="longest upper arm, shoulder widths")
     max_lower_arm: float = Field(1.2, gt=0, description="longest lower arm, shoulder widths")
-    logistic_scale: float = Field(0.05, gt=0, description="Eq. 5's C, motion pixels / unit²")
+    logistic_scale: float = Field(0.0197, gt=0, description="Eq. 5's C, motion pixels / unit²")
     logistic_offset: float = Field(0.1, description="Eq. 5's offset, motion pixels / unit²")
+    wrist_skin: float = Field(
+        10.0, ge=0, description="log-odds of a skin-blob wrist candidate over a motion-found one"
+    )
+    wrist_separation: float = Field(
+        3.0, ge=0, description="log penalty of two wrists within a hand's span of each other"
+    )
+    foreground_weight: float = Field(
+        1.0, ge=0, description="weight of the foreground's limb evidence, when that input is given"
+    )
+    foreground_scale: float = Field(
+        0.02, gt=0, description="logistic scale of the foreground's band contrast, pixels / unit²"
+    )
     inference: Literal["marginal", "map"] = "marginal"
 
     def evidence(self) -> EvidenceParams:
         return EvidenceParams(
             limb_width=self.limb_width, max_upper_arm=self.max_upper_arm,
             max_lower_arm=self.max_lower_arm, logistic_scale=self.logistic_scale,
-            logistic_offset=self.logistic_offset,
+            logistic_offset=self.logistic_offset, wrist_skin=self.wrist_skin,
+            wrist_separation=self.wrist_separation, foreground_weight=self.foreground_weight,
+            foreground_scale=self.foreground_scale,
         )
 
 
@@ -111,7 +126,14 @@ def usable_candidates(
     return points[keep], scores[keep]
 
 
-def observation_from_messages(candidates: Candidates, energy: Mask) -> FrameObservation | None:
+MIN_GIRDLE_SCORE = 1e-3
+"""Girdle hypotheses' prior scores are floored here before their log is taken: a generator that
+scores a girdle 0 still leaves it a (poor) chance."""
+
+
+def observation_from_messages(
+    candidates: Candidates, energy: Mask, foreground: Mask | None = None
+) -> FrameObservation | None:
     """The model's view of one frame, or ``None`` when a joint the model needs has no candidate.
 
     Unusable candidates (:func:`usable_candidates`) are dropped first, for every joint including
@@ -126,11 +148,13 @@ def observation_from_messages(candidates: Candidates, energy: Mask) -> FrameObse
         if len(points) == 0:
             return None
         usable[name] = (points, scores)
-    shoulders = {}
+    shoulders, shoulder_scores = {}, {}
     for name in GIRDLE_JOINTS:
         points, scores = usable[name]
         # The best-scored girdle candidate fixes the person frame; the others compete afterwards.
-        shoulders[name[-1]] = points[np.argsort(-scores, kind="stable")]
+        order = np.argsort(-scores, kind="stable")
+        shoulders[name[-1]] = points[order]
+        shoulder_scores[name[-1]] = np.clip(scores[order], MIN_GIRDLE_SCORE, None)
     if np.linalg.norm(shoulders["l"][0] - shoulders["r"][0]) < 1.0:
         return None
     return FrameObservation(
@@ -138,6 +162,9 @@ def observation_from_messages(candidates: Candidates, energy: Mask) -> FrameObse
         candidates={name: usable[name][0] for name in STATE_JOINTS},
         shoulders=shoulders,
         energy=MotionPixelSums.from_mask(energy.mask),
+        shoulder_scores=shoulder_scores,
+        hands={name: usable[name][1] > HAND_SCORE for name in STATE_JOINTS if name.startswith("wrist")},
+        foreground=None if foreground is None else MotionPixelSums.from_mask(foreground.mask),
     )
 
 
@@ -179,6 +206,9 @@ class SingleFrameInference(Node):
     inputs = {
         "candidates": Input(Candidates, doc="joint candidates, with the shoulder-girdle estimate"),
         "energy": Input(Mask, doc="the motion-energy image E_τ"),
+        "foreground": Input(
+            Mask, required=False, doc="a still camera's foreground: evidence of limbs that do not move"
+        ),
     }
     outputs = {
         "pose2d": Output(Pose2D, doc="arm joints and the shoulders used"),
@@ -196,8 +226,10 @@ class SingleFrameInference(Node):
         self.priors = load_view_priors(params)
         self.evidence_params = params.evidence()
 
-    def process(self, frame: int, candidates: Candidates, energy: Mask) -> dict:
-        observation = observation_from_messages(candidates, energy)
+    def process(
+        self, frame: int, candidates: Candidates, energy: Mask, foreground: Mask | None = None
+    ) -> dict:
+        observation = observation_from_messages(candidates, energy, foreground)
         evidence = estimate = None
         if observation is not None:
             evidence = frame_evidence(observation, self.evidence_params)
@@ -231,17 +263,27 @@ class MultiFrameInference(Node):
     def window(self) -> Window:
         return Window(self.params.window, align=self.params.align)
 
-    def _frame_evidence(self, candidates: Candidates, energy: Mask) -> FrameEvidence | None:
+    def _frame_evidence(
+        self, candidates: Candidates, energy: Mask, foreground: Mask | None
+    ) -> FrameEvidence | None:
         if candidates.frame not in self._evidence:
-            observation = observation_from_messages(candidates, energy)
+            observation = observation_from_messages(candidates, energy, foreground)
             self._evidence[candidates.frame] = (
                 None if observation is None else frame_evidence(observation, self.evidence_params)
             )
         return self._evidence[candidates.frame]
 
-    def process(self, frame: int, candidates: list[Candidates], energy: list[Mask]) -> dict:
+    def process(
+        self,
+        frame: int,
+        candidates: list[Candidates],
+        energy: list[Mask],
+        foreground: list[Mask] | None = None,
+    ) -> dict:
+        masks: list[Mask | None] = list(foreground) if foreground is not None else [None] * len(energy)
         by_frame = {
-            c.frame: self._frame_evidence(c, e) for c, e in zip(candidates, energy, strict=True)
+            c.frame: self._frame_evidence(c, e, m)
+            for c, e, m in zip(candidates, energy, masks, strict=True)
         }
         for old in [f for f in self._evidence if abs(f - frame) >= self.params.window]:
             del self._evidence[old]

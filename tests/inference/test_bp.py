@@ -190,14 +190,19 @@ def test_sequential_and_flooding_reach_the_same_loopy_fixed_point():
 def test_networks_solved_together_agree_with_separate_runs():
     sizes, edges = LOOPY[1]
     rng = np.random.default_rng(13)
-    networks = [random_network(rng, sizes, edges, strength=0.5) for _ in range(3)]
-    together = belief_propagation_many(networks, tolerance=1e-10, record=[0, 4])
+    # Couplings of different strengths converge in different numbers of sweeps; each network
+    # must stop where it would alone.
+    networks = [random_network(rng, sizes, edges, strength=s) for s in (0.3, 1.0, 1.5)]
+    together = belief_propagation_many(networks, tolerance=1e-8, record=[0, 4])
+    counts = set()
     for network, joint in zip(networks, together, strict=True):
-        alone = belief_propagation(network, schedule="sequential", tolerance=1e-10, record=[0, 4])
-        assert joint.converged and joint.iterations >= alone.iterations
+        alone = belief_propagation(network, schedule="sequential", tolerance=1e-8, record=[0, 4])
+        assert joint.converged and joint.iterations == alone.iterations
+        counts.add(joint.iterations)
         for a, b in zip(alone.beliefs, joint.beliefs, strict=True):
-            np.testing.assert_allclose(a, b, atol=1e-8)
-        np.testing.assert_allclose(joint.history[4][0], alone.history[4][0])
+            np.testing.assert_allclose(a, b, atol=1e-12)
+        np.testing.assert_allclose(joint.history[4], alone.history[4], atol=1e-12)
+    assert len(counts) > 1
     other = random_network(rng, [3, 3, 2, 3, 2, 3], edges)
     with pytest.raises(ValueError, match="same edges"):
         belief_propagation_many([networks[0], other])

@@ -7,6 +7,7 @@ import pytest
 
 from plugins.inference.limb_evidence import (
     MotionPixelSums,
+    limb_band_contrast,
     limb_pixel_counts,
     limb_pixel_counts_brute_force,
     log_limb_likelihood,
@@ -85,3 +86,17 @@ def test_logistic_of_eq_5():
     np.testing.assert_allclose(np.exp(log_limb_likelihood(np.array([0.0]), scale=1.0)), [0.5])
     with pytest.raises(ValueError):
         log_limb_likelihood(np.array([1.0]), scale=0.0)
+
+
+def test_band_contrast_tells_a_limb_from_a_blob():
+    band = np.zeros((60, 60), np.uint8)
+    band[10:50, 27:33] = 1  # a vertical limb 6 px wide
+    blob = np.ones((60, 60), np.uint8)  # a torso: the flanks are full too
+    top, bottom = np.array([[30.0, 12.0]]), np.array([[30.0, 48.0]])
+    along = limb_band_contrast(band, top, bottom, width=6.0)[0, 0]
+    assert along == limb_pixel_counts(band, top, bottom, width=6.0)[0, 0]  # empty flanks
+    # On a full mask the flanks cancel the limb up to the border pixels both rectangles include
+    # (one column of the 37 rows spanned).
+    assert abs(limb_band_contrast(blob, top, bottom, width=6.0)[0, 0]) <= 37 < along / 5
+    across = limb_band_contrast(band, np.array([[12.0, 30.0]]), np.array([[48.0, 30.0]]), width=6.0)
+    assert across[0, 0] < along / 10  # crossing the band, the flanks hold as much of it

@@ -18,10 +18,12 @@ from plugins.inference.model import (
     frame_evidence,
     infer_arms,
 )
+from plugins.inference.priors import ArmPriors
 from tests.inference.synthetic import (
     PERSON,
     SHOULDERS,
     UPPER,
+    arm_pose,
     draw_energy,
     grid_candidates,
     observation,
@@ -161,3 +163,60 @@ def test_shoulders_are_refined_among_girdle_candidates(priors):
     for side in "lr":
         if np.linalg.norm(estimate.joints[f"elbow_{side}"] - pose[f"elbow_{side}"]) < 10:
             np.testing.assert_allclose(estimate.joints[f"shoulder_{side}"], SHOULDERS[side])
+
+
+def _two_forearms(pose, decoy_side="l"):
+    """The pose's energy plus a second forearm of the same length from the same elbow, mirrored
+    about the upper arm: motion cannot tell the true wrist from the decoy's end."""
+    elbow, wrist = pose[f"elbow_{decoy_side}"], pose[f"wrist_{decoy_side}"]
+    axis = (elbow - pose[f"shoulder_{decoy_side}"]) / np.linalg.norm(elbow - pose[f"shoulder_{decoy_side}"])
+    forearm = wrist - elbow
+    decoy = elbow + 2 * np.dot(forearm, axis) * axis - forearm
+    mask = draw_energy(pose)
+    cv2.line(mask, tuple(int(v) for v in np.round(elbow)), tuple(int(v) for v in np.round(decoy)), 1, 9)
+    return decoy, mask
+
+
+@pytest.mark.parametrize("hand", ["true", "decoy"])
+def test_a_skin_blob_wrist_beats_a_wrist_found_by_motion_alone(hand):
+    pose = arm_pose({"l": 0.3 * np.pi, "r": 0.5 * np.pi}, {"l": 0.0, "r": 0.5 * np.pi})
+    decoy, mask = _two_forearms(pose)
+    wrists = np.array([pose["wrist_l"], decoy])
+    obs = observation(pose, mask=mask)
+    obs.candidates = {**obs.candidates, "wrist_l": wrists,
+                      "elbow_l": np.array([pose["elbow_l"]]), "elbow_r": np.array([pose["elbow_r"]]),
+                      "wrist_r": np.array([pose["wrist_r"]])}
+    obs.hands = {"wrist_l": np.array([hand == "true", hand == "decoy"]), "wrist_r": np.array([False])}
+    estimate = infer_arms([frame_evidence(obs, EvidenceParams())], {"front": ArmPriors.uniform("front")})
+    expected = pose["wrist_l"] if hand == "true" else decoy
+    np.testing.assert_allclose(estimate.joints["wrist_l"], expected)
+    assert estimate.beliefs["wrist_l"].max() > 0.99  # the log-odds of 10 decide, not a tie
+
+
+def test_two_wrists_on_one_hand_pay_the_separation_penalty():
+    pose = arm_pose({"l": 0.5 * np.pi, "r": 0.5 * np.pi}, {"l": 0.5 * np.pi, "r": 0.5 * np.pi})
+    hands = np.array([[160.0, 150.0], [200.0, 150.0]])  # a hand span apart: 1 shoulder width
+    obs = observation(pose, mask=np.zeros((240, 320), np.uint8))
+    obs.candidates = {**obs.candidates, "wrist_l": hands, "wrist_r": hands}
+    params = EvidenceParams(wrist_separation=3.0)
+    network = arm_network([frame_evidence(obs, params)], ArmPriors.uniform("front"))
+    elbow_l, elbow_r = 0, 0
+    same = network.log_score([elbow_l, elbow_r, 0, 0])
+    apart = network.log_score([elbow_l, elbow_r, 0, 1])
+    assert apart - same == pytest.approx(3.0)
+    # Apart, the two wrists do not interact: no edge is added.
+    obs.candidates = {**obs.candidates, "wrist_l": hands[:1], "wrist_r": hands[1:]}
+    assert len(arm_network([frame_evidence(obs, params)], ArmPriors.uniform("front")).edges) == 2
+
+
+@pytest.mark.parametrize("upright_score, expected", [(1.0, 0), (1e-3, 1)])
+def test_a_girdle_hypothesis_prior_holds_the_shoulder_when_the_arm_gives_no_evidence(
+    upright_score, expected
+):
+    pose = arm_pose({"l": 0.5 * np.pi, "r": 0.5 * np.pi}, {"l": 0.5 * np.pi, "r": 0.5 * np.pi})
+    obs = observation(pose, mask=np.zeros((240, 320), np.uint8))
+    obs.shoulders = {s: np.vstack([SHOULDERS[s], SHOULDERS[s] + [0.0, 6.0]]) for s in "lr"}
+    obs.shoulder_scores = {s: np.array([upright_score, 0.5]) for s in "lr"}
+    estimate = infer_arms([frame_evidence(obs, EvidenceParams())], {"front": ArmPriors.uniform("front")})
+    for side in "lr":
+        np.testing.assert_allclose(estimate.joints[f"shoulder_{side}"], obs.shoulders[side][expected])

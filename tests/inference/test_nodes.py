@@ -154,3 +154,19 @@ def test_a_joint_left_without_usable_candidates_is_a_missing_joint(prior_file):
     # Its neighbours still infer, from the frames that remain usable.
     out = node.process(0, candidates=[c for c, _ in pairs[:2]], energy=[e for _, e in pairs[:2]])
     assert out["pose2d"].people
+
+
+def test_skin_blob_wrists_and_girdle_scores_reach_the_model():
+    candidates, energy = messages(random_pose(np.random.default_rng(5)))
+    candidates.joints["wrist_l"] = JointCandidates(
+        points=np.array([[150, 150], [170, 150], [190, 150]], np.float32),
+        scores=np.array([1.6, 0.9, 1.0], np.float32),  # a skin hand (1 + likelihood), two by motion
+    )
+    candidates.joints["shoulder_r"] = JointCandidates(
+        points=np.array([[130, 85], SHOULDERS["r"]], np.float32), scores=np.array([0.4, 1.0], np.float32)
+    )
+    observation = observation_from_messages(candidates, energy)
+    np.testing.assert_array_equal(observation.hands["wrist_l"], [True, False, False])
+    assert not observation.hands["wrist_r"].any()  # uniform candidates score 1: none is a hand
+    np.testing.assert_array_equal(observation.shoulders["r"][0], SHOULDERS["r"])
+    np.testing.assert_allclose(observation.shoulder_scores["r"], [1.0, 0.4])
