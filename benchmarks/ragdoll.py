@@ -1,12 +1,14 @@
 """Ragdoll speed: ms per person per frame for each backend, and motion-database build/query times.
 
-Prints one JSON object. Run: ``.venv/bin/python benchmarks/ragdoll.py [--frames N]``.
+Prints one JSON object: wall and CPU ms (best of ``--repeats``; on a shared machine the CPU time
+is the figure, one core: ``taskset -c 0``). Run: ``.venv/bin/python benchmarks/ragdoll.py [--frames N]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 
@@ -36,20 +38,22 @@ def _walk_rays(clip: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _per_frame_ms(person: PersonRagdoll, rays: list[np.ndarray], frames: int) -> float:
+def _per_frame_ms(person: PersonRagdoll, rays: list[np.ndarray], frames: int) -> tuple[float, float]:
+    """Wall and CPU (this process) ms per frame: on a shared machine the CPU time is the figure."""
     reliability = np.ones(len(HINTS))
     for r in rays[:5]:
         person.step(r, HINTS, reliability)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for f in range(frames):
         person.step(rays[f % len(rays)], HINTS, reliability)
-    return (time.perf_counter() - start) / frames * 1e3
+    return (time.perf_counter() - start) / frames * 1e3, (time.process_time() - cpu) / frames * 1e3
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=200)
     parser.add_argument("--steps", type=int, default=ControlSettings().steps, help="sub-steps per frame")
+    parser.add_argument("--repeats", type=int, default=3, help="fresh ragdolls per backend; the best counts")
     args = parser.parse_args()
     result: dict[str, object] = {}
 
@@ -77,14 +81,22 @@ def main() -> None:
     # As the nodes do: a frame's sub-steps span the frame, whatever their number.
     timestep = 1.0 / (settings.fps * settings.steps)
     pelvis = walk[0, JOINTS.index("pelvis")] * np.array([1.0, -1.0, -1.0]) + np.array([0.0, 1.0, 5.0])
-    bullet = PybulletRagdoll(1.75, facing_camera(pelvis, UP), timestep=timestep)
-    result["pybullet_ms_per_person_frame"] = _per_frame_ms(PersonRagdoll(bullet, UP, settings, db), rays, args.frames)
-    bullet.close()
-    planar = PymunkRagdoll(1.75, pelvis, timestep=timestep)
-    result["pymunk_ms_per_person_frame"] = _per_frame_ms(PersonRagdoll(planar, UP, settings, db), rays, args.frames)
-    planar.close()
+    backends = {
+        "pybullet": lambda: PybulletRagdoll(1.75, facing_camera(pelvis, UP), timestep=timestep),
+        "pymunk": lambda: PymunkRagdoll(1.75, pelvis, timestep=timestep),
+    }
+    for name, make in backends.items():
+        # Best of --repeats fresh ragdolls: other jobs' load only ever adds time.
+        runs = []
+        for _ in range(args.repeats):
+            ragdoll = make()
+            runs.append(_per_frame_ms(PersonRagdoll(ragdoll, UP, settings, db), rays, args.frames))
+            ragdoll.close()
+        result[f"{name}_ms_per_person_frame"] = min(wall for wall, _ in runs)
+        result[f"{name}_cpu_ms_per_person_frame"] = min(cpu for _, cpu in runs)
     result["steps_per_frame"] = settings.steps
     result["targets_ms"] = {"pybullet": 5.0, "pymunk": 1.0}
+    result["load_average_1min"] = os.getloadavg()[0]
     result["bodies"] = len(BODY_INDEX)
     print(json.dumps(result, indent=2))
 

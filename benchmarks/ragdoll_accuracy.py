@@ -68,7 +68,7 @@ def run_one(job: dict) -> dict:
     )
     node_class = PybulletRagdollNode if job["backend"] == "pybullet" else PymunkRagdollNode
     ragdoll = node_class(node_class.Params(actions=ACTIONS, **job.get("ragdoll", {})), Context(node_id="ragdoll"))
-    hmm = ActionHMM(ActionHMM.Params(), Context(node_id="labels"))
+    hmm = ActionHMM(ActionHMM.Params(**job.get("hmm", {})), Context(node_id="labels"))
     raw, filtered, truth = [], [], []
     spent = 0.0
     for f, message in enumerate(data):
@@ -122,6 +122,7 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=Path(os.environ.get("TMPDIR", "/tmp")) / "ragdoll-accuracy")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ragdoll", type=json.loads, default={}, help='ragdoll params as JSON, e.g. \'{"neighbours": 5}\'')
+    parser.add_argument("--hmm", type=json.loads, default={}, help='action.hmm params as JSON, e.g. \'{"stay": 0.95}\'')
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     jobs = []
@@ -131,7 +132,7 @@ def main() -> None:
                 for view in args.views:
                     path = render(args.data, clip, view, args.frames)
                     jobs += [
-                        dict(backend=backend, clip=clip, view=view, seed=s, ragdoll=args.ragdoll, path=str(path))
+                        dict(backend=backend, clip=clip, view=view, seed=s, ragdoll=args.ragdoll, hmm=args.hmm, path=str(path))
                         for s in args.seeds
                     ]
         keys: tuple[str, ...] = ("backend", "clip", "view")
@@ -143,7 +144,10 @@ def main() -> None:
                 for view in args.views:
                     path = render(args.data, clip, view, args.frames)
                     jobs += [
-                        dict(backend=backend, clip=clip, view=view, seed=s, noise=n, ragdoll=args.ragdoll, path=str(path))
+                        dict(
+                            backend=backend, clip=clip, view=view, seed=s, noise=n, ragdoll=args.ragdoll, hmm=args.hmm,
+                            path=str(path),
+                        )
                         for n in settings for s in args.seeds
                     ]
         keys = ("backend", "clip", "view", "noise")
@@ -151,7 +155,7 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(run_one, jobs))
     print(json.dumps({"load_average_1min": load, "seeds": args.seeds, "frames": args.frames, "ragdoll": args.ragdoll,
-                      "summary": summarise(results, keys), "runs": results}, indent=1))
+                      "hmm": args.hmm, "summary": summarise(results, keys), "runs": results}, indent=1))
 
 
 if __name__ == "__main__":

@@ -22,7 +22,12 @@ nodes:
   - id: ragdoll
     plugin: ragdoll.pybullet
     in: {hints: tracks.hints}
-    params: {actions: [stand, walk, run], fps: 50, image_width: 640, image_height: 360}
+    # hint_noise_px: the silhouette hints' scatter about a 0.3 s quadratic through each track's
+    # part, measured 4.7–5.5 px. sight_scale twice the default: with an assumed focal length the
+    # depths, and so the angular sizes the depth travel is discounted by, are themselves a guess
+    # (notes/paper001.md, 2026-12-14).
+    params: {actions: [stand, walk, run], fps: 50, image_width: 640, image_height: 360, hint_noise_px: 5,
+             sight_scale: 0.14}
   - id: labels
     plugin: action.hmm
     in: {action: ragdoll.action}

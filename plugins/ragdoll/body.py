@@ -244,16 +244,18 @@ def stature(joints: np.ndarray) -> np.ndarray:
     needs no head top or sole, which neither the hints nor the captures mark reliably.
     """
     j = np.asarray(joints, dtype=np.float64)
-    i = JOINT_INDEX
+    # One norm over the six bones (per frame it was six calls, most of this function's cost).
+    lengths = np.linalg.norm(j[..., _STATURE_FROM, :] - j[..., _STATURE_TO, :], axis=-1)
+    head, trunk, thigh_l, shin_l, thigh_r, shin_r = np.moveaxis(lengths, -1, 0)
+    return head + trunk + 0.5 * (thigh_l + shin_l + thigh_r + shin_r)
 
-    def length(a: str, b: str) -> np.ndarray:
-        return np.linalg.norm(j[..., i[a], :] - j[..., i[b], :], axis=-1)
 
-    legs = 0.5 * (
-        length("hip_l", "knee_l") + length("knee_l", "ankle_l")
-        + length("hip_r", "knee_r") + length("knee_r", "ankle_r")
-    )
-    return length("head", "neck") + length("neck", "pelvis") + legs
+_STATURE_BONES = (
+    ("head", "neck"), ("neck", "pelvis"), ("hip_l", "knee_l"), ("knee_l", "ankle_l"),
+    ("hip_r", "knee_r"), ("knee_r", "ankle_r"),
+)
+_STATURE_FROM = np.array([JOINT_INDEX[a] for a, _ in _STATURE_BONES])
+_STATURE_TO = np.array([JOINT_INDEX[b] for _, b in _STATURE_BONES])
 
 
 def _centre_weights() -> np.ndarray:

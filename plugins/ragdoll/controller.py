@@ -5,7 +5,7 @@ simulate, describe the pose, query the database for the next prediction and the 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -16,17 +16,17 @@ from plugins.ragdoll.descriptor import (
     heading_frame,
     hip_centre,
     pose_descriptor,
+    seen_speed,
     temporal_descriptor,
-    travel_speed,
 )
 from plugins.ragdoll.rays import (
     ANCHORS,
     SLOTS,
-    bundle_fit,
     choose_rays,
     ray_scores,
     travel_turn,
 )
+from plugins.ragdoll.rigid_track import RigidTrack, TrackSettings
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,12 @@ class ControlSettings:
     min_score: float = 0.01
     swap_sides: bool = False
     neighbours: int = 1
-    bundle_ridge: float = 0.02  # damping of the rigid fit to the rays (see rays.bundle_fit)
     fps: float = 30.0  # video frames per second, to read the hips' travel in m/s
     travel_speed: float = 0.5  # m/s above which the ragdoll turns to face its travel
     travel_smoothing: float = 0.7  # share of the previous velocity kept each frame
     max_turn_deg: float = 5.0  # most that turn per frame
-    sight_scale: float = 0.04  # angular stature (rad) at which depth travel counts half (travel_speed)
+    sight_scale: float = 0.07  # angular stature (rad) at which depth travel counts half (seen_speed)
+    track: TrackSettings = field(default_factory=TrackSettings)  # where the ragdoll is (rigid_track)
 
 
 def _slot_matrices(masses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -83,12 +83,15 @@ def point_force_matrix(masses: np.ndarray, gain: float) -> np.ndarray:
     return remove_net @ ((gain * m)[:, None] * relative)
 
 
-def align_prediction(canonical: np.ndarray, joints: np.ndarray, up: np.ndarray) -> np.ndarray:
+def align_prediction(
+    canonical: np.ndarray, joints: np.ndarray, up: np.ndarray, frame: np.ndarray | None = None
+) -> np.ndarray:
     """A canonical database pose (15, 3) placed on a ragdoll's pose: its hips, heading and size.
 
-    The inverse of :func:`plugins.ragdoll.descriptor.canonical_pose` with the ragdoll's own frame.
+    The inverse of :func:`plugins.ragdoll.descriptor.canonical_pose` with the ragdoll's own frame
+    (``frame``, its :func:`heading_frame`, when the caller has it already).
     """
-    frame = heading_frame(joints, up)
+    frame = heading_frame(joints, up) if frame is None else frame
     return hip_centre(joints) + stature(joints) * canonical @ frame.T
 
 
@@ -133,16 +136,18 @@ class PersonRagdoll:
         self.active_rays = np.zeros((0, 3))
         history = database.config.history if database is not None else 1
         self._history: deque[np.ndarray] = deque(maxlen=history)
-        speed_frames = database.config.speed_frames if database is not None else 1
-        self._travel: deque[np.ndarray] = deque(maxlen=speed_frames + 1)
         self._centre_w, self._joint_w, self._share = _slot_matrices(ragdoll.masses)
         self._slot_mass = self._share.astype(bool) @ ragdoll.masses
         self._point_matrix = point_force_matrix(ragdoll.masses, settings.prediction_gain)
         self._hips: np.ndarray | None = None
         self._velocity = np.zeros(3)
+        self._described = (np.zeros((0, 3)), np.eye(3))  # the joints _predict last saw, their heading frame
+        _, joints = ragdoll.state()
+        self.track = RigidTrack(hip_centre(joints), 1.0 / settings.fps, settings.track)
 
     def step(self, directions: np.ndarray, names: list[str], reliability: np.ndarray) -> Match | None:
-        """Run one frame with the rays (R, 3 unit, camera frame) of this person's hints."""
+        """Run one frame with the rays (R, 3 unit, camera frame) of this person's hints; the
+        frame's match, or None when no ray was usable."""
         s = self.settings
         centres, joints = self.ragdoll.state()
         chosen_slots, chosen_dirs, chosen_reliability = self._choose(
@@ -156,15 +161,18 @@ class PersonRagdoll:
         # marks unreliable, may still join the subset when its slot has nothing better, but it
         # must not drag the limb as far as a good detection would.
         gain = s.ray_gain * self._slot_mass[chosen_slots] * chosen_reliability
+        # The rays say where the person is: move the ragdoll there rigidly before the forces
+        # shape its pose. Left to the ray forces alone, the depth — which they barely see — lags
+        # a person walking toward the camera by metres, and a ragdoll too far away is stretched
+        # out of pose to reach rays it is too small for. The track keeps its own position: the
+        # hips the simulation moved within the frame would count the ragdoll's momentum twice.
+        hips = hip_centre(joints)
+        self.track.predict()
+        self.track.update(slot_c @ centres + slot_j @ joints - hips, chosen_dirs, chosen_reliability)
+        shift = self.track.position - hips
+        self.ragdoll.translate(shift)
         if len(chosen_slots):
-            # The rays say where the person is: move the ragdoll there rigidly before the forces
-            # shape its pose. Left to the ray forces alone, the depth — which they barely see —
-            # lags a person walking toward the camera by metres, and a ragdoll too far away is
-            # stretched out of pose to reach rays it is too small for.
-            anchors = slot_c @ centres + slot_j @ joints
-            shift = bundle_fit(anchors, chosen_dirs, gain, s.bundle_ridge)
-            self.ragdoll.translate(shift)
-            self._face_travel(hip_centre(joints) + shift, joints)
+            self._face_travel(hips + shift, joints)
         # The prediction's body centres relative to the hips, placed once per frame: within a
         # frame they follow the hips (the rays decide where the body is), not their small turns.
         # Both sides in the captures' convention (pelvis at the hips), so a ragdoll in the
@@ -172,7 +180,10 @@ class PersonRagdoll:
         point_matrix = self._point_matrix if self.prediction is not None else None
         point_const = np.zeros((len(self.ragdoll.masses), 3))
         if self.prediction is not None:
-            offsets = body_centres(align_prediction(self.prediction, joints, self.up) - hip_centre(joints))
+            # The pose the last frame described is the one the ragdoll starts this frame in.
+            described, frame = self._described
+            frame = frame if np.array_equal(described, joints) else None
+            offsets = body_centres(align_prediction(self.prediction, joints, self.up, frame) - hips)
             point_const = internal_forces(s.prediction_gain * self.ragdoll.masses[:, None] * offsets, self.ragdoll.masses)
         # Each chosen ray's pull, gain · (p − c), shared by its bodies: one matrix per frame.
         pull_share = share.T * gain[None, :]
@@ -186,6 +197,11 @@ class PersonRagdoll:
             return total
 
         self.ragdoll.simulate(forces, s.steps)
+        if len(chosen_slots) == 0:
+            # No ray (no hint, or only ones of no reliability: a tracker coasting its box) is no
+            # evidence of the action: the ragdoll coasts on its track and prediction, and claims
+            # no label, as it would for a frame the person is missing from.
+            return None
         return self._predict()
 
     def _face_travel(self, hips: np.ndarray, joints: np.ndarray) -> None:
@@ -225,25 +241,27 @@ class PersonRagdoll:
         if self.database is None:
             return None
         _, joints = self.ragdoll.state()
-        self._history.append(pose_descriptor(joints, self.up))
-        self._travel.append(hip_centre(joints))
+        frame = heading_frame(joints, self.up)
+        self._described = (joints, frame)
+        self._history.append(pose_descriptor(joints, self.up, frame))
         config = self.database.config
         past = list(self._history)
         padded = [past[0]] * (config.history - len(past)) + past
         query = temporal_descriptor(np.array(padded), config.history, config.temporal, config.temporal_weight)[-1]
-        hips = np.array(self._travel)
-        # A lone first frame has no travel yet: its speed is unknown, not zero (which would read
-        # as standing still), so it is matched on the pose alone.
+        # The speed is the track's: lag-free, and its velocity is only as sure as the rays make it
+        # (a far person's depth wanders). A lone first frame has no travel yet: its speed is
+        # unknown, not zero (which would read as standing still), so it is matched on the pose
+        # alone for the prediction; but that pose is the rest pose the ragdoll was started in, so
+        # its label would be `stand` by construction, not by evidence, and none is claimed.
         speeds = None
-        if len(hips) > 1:
-            speed = travel_speed(
-                hips, np.full(len(hips), self.ragdoll.height), config.fps, config.speed_frames, self.up,
-                self.settings.sight_scale,
+        if self.track.updates > 1:
+            speed = seen_speed(
+                self.track.position, self.track.velocity, self.ragdoll.height, self.up, self.settings.sight_scale
             )
-            speeds = speed[-1:]
+            speeds = np.array([speed])
         self.match = self.database.query(query, k=self.settings.neighbours, speeds=speeds)[0]
         self.prediction = self.database.next_poses[self.match.index]
-        return self.match
+        return self.match if speeds is not None else None
 
     @property
     def centre(self) -> np.ndarray:

@@ -206,16 +206,16 @@ class MotionDatabase:
         tree = self.tree
         if speeds is not None:
             speed = np.asarray(speeds, dtype=np.float64).reshape(len(q), 1)
-            q = np.hstack([q, self.config.speed_weight * speed])
+            q = np.concatenate([q, self.config.speed_weight * speed], axis=1)
             tree = self.motion_tree
         distances, indices = tree.query(q, k=kk)
+        if kk == 1:
+            # (M,) each: the nearest neighbour, the ragdoll's query once a frame.
+            return [
+                Match(str(self.labels[i]), 1.0, int(i), float(d)) for i, d in zip(indices, distances, strict=True)
+            ]
         distances = distances.reshape(len(q), kk)
         indices = indices.reshape(len(q), kk)
-        if kk == 1:
-            return [
-                Match(str(self.labels[i]), 1.0, int(i), float(d))
-                for i, d in zip(indices[:, 0], distances[:, 0], strict=True)
-            ]
         matches = []
         for dist, idx in zip(distances, indices, strict=True):
             votes = self.labels[idx]

@@ -79,12 +79,18 @@ def heading_frame(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
         j[..., i["shoulder_l"], :] - j[..., i["shoulder_r"], :]
     )
     lateral = lateral - np.sum(lateral * u, axis=-1, keepdims=True) * u
-    lateral = lateral / np.maximum(np.linalg.norm(lateral, axis=-1, keepdims=True), 1e-9)
-    upward = np.broadcast_to(u, lateral.shape)
+    # np.linalg.norm's own sum of squares, without its per-call overhead (a frame makes two).
+    length = np.sqrt(np.sum(lateral * lateral, axis=-1, keepdims=True))
+    lateral = lateral / np.maximum(length, 1e-9)
+    frame = np.empty(lateral.shape + (3,))
+    frame[..., 0] = lateral
+    frame[..., 1] = u
     # forward = lateral × up, written out: np.cross costs more than the rest for a single pose.
     lx, ly, lz = lateral[..., 0], lateral[..., 1], lateral[..., 2]
-    forward = np.stack([ly * u[2] - lz * u[1], lz * u[0] - lx * u[2], lx * u[1] - ly * u[0]], axis=-1)
-    return np.stack([lateral, upward, forward], axis=-1)
+    frame[..., 0, 2] = ly * u[2] - lz * u[1]
+    frame[..., 1, 2] = lz * u[0] - lx * u[2]
+    frame[..., 2, 2] = lx * u[1] - ly * u[0]
+    return frame
 
 
 def hip_centre(joints: np.ndarray) -> np.ndarray:
@@ -99,11 +105,11 @@ def hip_pelvis(joints: np.ndarray) -> np.ndarray:
     return j
 
 
-def canonical_pose(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
+def canonical_pose(joints: np.ndarray, up: np.ndarray = Y_UP, frame: np.ndarray | None = None) -> np.ndarray:
     """Joints (…, 15, 3) in the heading frame, in units of :func:`stature`, with :func:`hip_pelvis`
-    at the origin."""
+    at the origin. ``frame``: the joints' :func:`heading_frame`, when the caller has it already."""
     j = hip_pelvis(joints)
-    frame = heading_frame(j, up)
+    frame = heading_frame(j, up) if frame is None else frame
     centred = j - j[..., _PELVIS, None, :]
     local = np.einsum("...ji,...nj->...ni", frame, centred)
     return local / np.maximum(stature(j), 1e-9)[..., None, None]
@@ -116,7 +122,7 @@ def mirror_canonical(canonical: np.ndarray) -> np.ndarray:
     return mirrored
 
 
-def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
+def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP, frame: np.ndarray | None = None) -> np.ndarray:
     """The pose descriptor (…, 39) of paper 001: bone directions relative to the heading frame.
 
     Invariant to translation, uniform scale, bone lengths and rotation about ``up``. The Euclidean
@@ -127,6 +133,7 @@ def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
     ----------
     joints : (..., 15, 3) array in JOINTS order (any units, any frame).
     up : (3,) array, the up direction in that frame.
+    frame : (..., 3, 3) array, optional; the joints' :func:`heading_frame` if already computed.
 
     Returns
     -------
@@ -139,7 +146,7 @@ def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
     >>> bool(np.allclose(d[:3], [0.0, 1.0, 0.0]))  # the spine points up
     True
     """
-    local = canonical_pose(joints, up)
+    local = canonical_pose(joints, up, frame)
     bones = local[..., _DISTAL, :] - local[..., _PROXIMAL, :]
     bones = bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-9)
     return bones.reshape(*bones.shape[:-2], 3 * len(BONES))
@@ -172,10 +179,7 @@ def temporal_descriptor(
     return np.concatenate(parts, axis=-1)
 
 
-def travel_speed(
-    hips: np.ndarray, statures: np.ndarray, fps: float, window: int, up: np.ndarray = Y_UP,
-    sight_scale: float = 0.0,
-) -> np.ndarray:
+def travel_speed(hips: np.ndarray, statures: np.ndarray, fps: float, window: int, up: np.ndarray = Y_UP) -> np.ndarray:
     """Horizontal speed (T,) of the hips over the trailing ``window`` frames, in statures per second.
 
     What a pose cannot show: a runner covers about four times a walker's ground per second (the
@@ -196,14 +200,6 @@ def travel_speed(
         Trailing frames the displacement spans (fewer at the start).
     up : (3,) array
         The vertical, whose part of the displacement (the bob) is left out.
-    sight_scale : float
-        For hips seen by a camera at the origin (its frame), the angular stature (radians) at
-        which travel along the line of sight counts half. A camera fixes where a person is across
-        its rays to the pixel but their depth only through their apparent size: the depth's error
-        is about 1/a times the sideways one, ``a`` = stature / distance the person's angular
-        size. Travel along the line of sight is therefore shrunk by ``a² / (a² + sight_scale²)``
-        (a Wiener gain): near people keep all of it, a far person's wandering depth — which reads
-        as running — is discounted. 0 (captures, truth) takes the displacement as it is.
 
     Examples
     --------
@@ -220,14 +216,40 @@ def travel_speed(
     stop[first] = np.minimum(t[first] + 1, len(h) - 1)
     shift = h[stop] - h[start]
     shift = shift - np.outer(shift @ u, u)
-    if sight_scale > 0.0:
-        sight = h[stop] - np.outer(h[stop] @ u, u)
-        distance = np.linalg.norm(h[stop], axis=1)
-        sight = sight / np.maximum(np.linalg.norm(sight, axis=1, keepdims=True), 1e-9)
-        angular = np.asarray(statures, dtype=np.float64)[stop] / np.maximum(distance, 1e-9)
-        gain = angular**2 / (angular**2 + sight_scale**2)
-        along = np.sum(shift * sight, axis=1)
-        shift = shift - ((1.0 - gain) * along)[:, None] * sight
     frames = np.maximum(stop - start, 1)
     speed = np.linalg.norm(shift, axis=1) * fps / frames
     return speed / np.maximum(np.asarray(statures, dtype=np.float64), 1e-9)
+
+
+def seen_speed(
+    position: np.ndarray, velocity: np.ndarray, stature: float, up: np.ndarray = Y_UP, sight_scale: float = 0.0
+) -> float:
+    """Horizontal speed (statures/s) of hips at ``position`` (camera frame, the camera at the
+    origin) moving at ``velocity``, with the travel along the line of sight discounted.
+
+    A camera fixes where a person is across its rays to the pixel but their depth only through
+    their apparent size: the depth's error is about 1/a times the sideways one, ``a`` = stature /
+    distance the person's angular size. Travel along the line of sight is therefore shrunk by
+    ``a² / (a² + sight_scale²)`` (a Wiener gain): near people keep all of it, a far person's
+    wandering depth — which reads as running — is discounted. ``sight_scale`` 0 takes the
+    velocity as it is.
+
+    Examples
+    --------
+    >>> up = np.array([0.0, -1.0, 0.0])
+    >>> round(seen_speed(np.array([0.0, 0, 10]), np.array([0.0, 0, 3.5]), 1.75, up), 2)
+    2.0
+    >>> round(seen_speed(np.array([0.0, 0, 10]), np.array([0.0, 0, 3.5]), 1.75, up, 0.175), 2)
+    1.0
+    """
+    u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    v = np.asarray(velocity, dtype=np.float64)
+    v = v - np.dot(v, u) * u
+    if sight_scale > 0.0:
+        p = np.asarray(position, dtype=np.float64)
+        sight = p - np.dot(p, u) * u
+        sight = sight / max(float(np.linalg.norm(sight)), 1e-9)
+        angular = stature / max(float(np.linalg.norm(p)), 1e-9)
+        gain = angular**2 / (angular**2 + sight_scale**2)
+        v = v - (1.0 - gain) * np.dot(v, sight) * sight
+    return float(np.linalg.norm(v)) / max(stature, 1e-9)

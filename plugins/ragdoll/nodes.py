@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -24,6 +25,7 @@ from plugins.ragdoll.controller import ControlSettings, PersonRagdoll
 from plugins.ragdoll.database import DatabaseConfig, MotionDatabase, library_clips
 from plugins.ragdoll.planar import PymunkRagdoll
 from plugins.ragdoll.rays import ANCHORS, assumed_camera, camera_up, initial_pelvis
+from plugins.ragdoll.rigid_track import TrackSettings
 from plugins.ragdoll.scene import ragdoll_entity, ragdoll_scene
 from workbench import Context, Input, Kind, Node, Output
 from workbench.foxglove import SceneUpdate
@@ -42,17 +44,23 @@ class RagdollParams(BaseModel):
         False,
         description="a left-labelled hint may serve the right body (lets the ragdoll settle mirrored, facing away)",
     )
-    bundle_ridge: float = Field(
-        0.02, ge=0, description="damping of the per-frame rigid fit to the rays (0: the full least-squares step)"
+    track_accel: float = Field(
+        1.0, ge=0, description="std of a person's white acceleration (m/s² per √Hz) in the position track"
     )
+    track_speed: float = Field(6.0, ge=0, description="std of a person's velocity at first sight, m/s")
+    depth_share: float = Field(
+        0.15, gt=0, description="std of the first position (from the box height) as a share of its distance"
+    )
+    # 2 px: the simulated detector's 0.1 torso lengths on a 45–130 px person are 1.4–4 px.
+    hint_noise_px: float = Field(2.0, gt=0, description="std of a hint's position, pixels")
     travel_speed: float = Field(
         0.5, ge=0, description="hip speed (m/s) above which the ragdoll turns to face where it goes"
     )
     max_turn_deg: float = Field(5.0, ge=0, description="most that turn per frame, degrees (0: never turn)")
-    # 0.04: the real clip's far pedestrians (angular stature ~0.065) keep ~70% of their depth
-    # travel, a rendered frontal run (0.14–0.3) ~93–99%; 0.07 cost the frontal runs 0.06.
+    # 0.07: a rendered frontal run (angular stature 0.14–0.44) keeps 80–98% of its depth travel,
+    # the real clip's far pedestrians (~0.08) about half (notes/paper001.md, 2026-12-14).
     sight_scale: float = Field(
-        0.04, ge=0,
+        0.07, ge=0,
         description="angular stature (rad) at which travel along the line of sight counts half in the speed",
     )
     max_unseen: int = Field(5, ge=0, description="frames a person may be missing before the ragdoll goes")
@@ -65,7 +73,7 @@ class RagdollParams(BaseModel):
     speed_weight: float = Field(
         2.0, ge=0, description="weight of the hips' travel speed (statures/s) in the query; 0: pose only"
     )
-    speed_window: float = Field(0.4, gt=0, description="seconds of history the travel speed spans")
+    speed_window: float = Field(0.4, gt=0, description="seconds the captures' travel speed spans (the database)")
     neighbours: int = Field(1, ge=1, description="nearest neighbours voting for the label")
     cache_dir: str | None = Field(None, description="database cache (default ~/.cache/motion-workbench/ragdoll)")
     image_width: int = Field(640, gt=0, description="image size for the assumed camera (no camera input)")
@@ -96,8 +104,9 @@ class _RagdollNode(Node):
         self.settings = ControlSettings(
             steps=p.steps, ray_gain=p.ray_gain, prediction_gain=p.prediction_gain,
             ray_sigma=p.ray_sigma, min_score=p.min_score, swap_sides=p.swap_sides,
-            neighbours=p.neighbours, bundle_ridge=p.bundle_ridge, fps=p.fps,
+            neighbours=p.neighbours, fps=p.fps,
             travel_speed=p.travel_speed, max_turn_deg=p.max_turn_deg, sight_scale=p.sight_scale,
+            track=TrackSettings(accel=p.track_accel, speed=p.track_speed, depth_share=p.depth_share),
         )
         config = DatabaseConfig(
             fps=p.fps, history=p.history, temporal=p.temporal, temporal_weight=p.temporal_weight,
@@ -147,7 +156,10 @@ class _RagdollNode(Node):
             p: Any = self.params
             pixels = np.array([[part.x, part.y] for part in person.parts]).reshape(-1, 2)
             pelvis = initial_pelvis(camera, pixels, person.box, p.height, p.default_depth)
-            tracked = PersonRagdoll(self.make_ragdoll(pelvis, up), up, self.settings, self.database)
+            # A hint's pixel noise as an angle, for this camera.
+            track = replace(self.settings.track, angle=p.hint_noise_px / camera.fy)
+            settings = replace(self.settings, track=track)
+            tracked = PersonRagdoll(self.make_ragdoll(pelvis, up), up, settings, self.database)
             self.people[person.id] = tracked
         tracked.unseen = 0
         return tracked

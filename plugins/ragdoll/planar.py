@@ -29,6 +29,7 @@ from plugins.ragdoll.body import (
 
 _UP = np.array([0.0, -1.0, 0.0])
 _ANGLE_POSITION = pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION
+_FLIP_Y = np.array([1.0, -1.0])  # camera (x, y) ↔ pymunk (x, y): image y down, pymunk y up
 _NORMAL = np.array([0.0, 0.0, -1.0])  # pymunk's +angle (x → −y, counter-clockwise) turns about −z
 
 
@@ -107,6 +108,7 @@ class PymunkRagdoll:
         self.space = pymunk.Space()
         self.space.iterations = iterations
         self.space.damping = float(np.exp(-damping))
+        self._read = pymunk.batch.Buffer()
         self._build()
 
     def _build(self) -> None:
@@ -148,10 +150,11 @@ class PymunkRagdoll:
         # One batched read of all 17 bodies (pymunk.batch packs angle, x, y per body, in the
         # space's body order, which is ``self.bodies``'): reading them one property at a time
         # was most of a frame's cost.
-        buffer = pymunk.batch.Buffer()
-        pymunk.batch.get_space_bodies(self.space, _ANGLE_POSITION, buffer)
-        packed = np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, 3)
-        return packed[:, 1:].copy(), packed[:, 0].copy()
+        # The buffer is reused (cleared: pymunk appends) and the state copied out of it once.
+        self._read.clear()
+        pymunk.batch.get_space_bodies(self.space, _ANGLE_POSITION, self._read)
+        packed = np.frombuffer(self._read.float_buf(), dtype=np.float64).reshape(-1, 3).copy()
+        return packed[:, 1:], packed[:, 0]
 
     def relative_angles(self) -> np.ndarray:
         """(17,) each body's angle relative to its parent (0 for the pelvis), radians."""
@@ -160,13 +163,19 @@ class PymunkRagdoll:
         return angles - angles[parents]
 
     def _to_camera(self, positions: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        centres = np.column_stack([positions[:, 0], -positions[:, 1], self._centre_depth])
+        # Filled column by column: np.column_stack cost more than the arithmetic for 17 rows.
+        centres = np.empty((len(positions), 3))
+        centres[:, 0] = positions[:, 0]
+        centres[:, 1] = -positions[:, 1]
+        centres[:, 2] = self._centre_depth
+        carried = positions[self._carrier]
         a = angles[self._carrier]
         cos, sin = np.cos(a), np.sin(a)
         ox, oy = self._joint_offsets[:, 0], self._joint_offsets[:, 1]
-        px = positions[self._carrier, 0] + cos * ox - sin * oy
-        py = positions[self._carrier, 1] + sin * ox + cos * oy
-        joints = np.column_stack([px, -py, self._joint_depth])
+        joints = np.empty((len(a), 3))
+        joints[:, 0] = carried[:, 0] + cos * ox - sin * oy
+        joints[:, 1] = -(carried[:, 1] + sin * ox + cos * oy)
+        joints[:, 2] = self._joint_depth
         return centres, joints
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -178,21 +187,23 @@ class PymunkRagdoll:
         return (spin * Rotation.from_matrix(self.axes)).as_quat()
 
     def simulate(self, forces: ForceField, steps: int) -> None:
+        buffer = pymunk.batch.Buffer()
         for _ in range(steps):
             centres, joints = self._to_camera(*self._planar())
-            force = forces(centres, joints)
-            planar = np.ascontiguousarray(np.column_stack([force[:, 0], -force[:, 1]]), dtype=np.float64)
-            buffer = pymunk.batch.Buffer()
+            # The in-plane part, image y up: pymunk's y is the camera's −y.
+            planar = forces(centres, joints)[:, :2] * _FLIP_Y
             buffer.set_float_buf(planar.tobytes())
             pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.FORCE, buffer)
             self.space.step(self.timestep)
 
     def translate(self, offset: np.ndarray) -> None:
-        dx, dy, dz = (float(v) for v in offset)
-        for body in self.bodies:
-            x, y = body.position
-            body.position = (x + dx, y - dy)
+        positions, _ = self._planar()
+        moved = positions + np.asarray(offset, dtype=np.float64)[:2] * _FLIP_Y
+        buffer = pymunk.batch.Buffer()
+        buffer.set_float_buf(moved.tobytes())
+        pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.POSITION, buffer)
         # Depth is not simulated: the plane itself moves.
+        dz = float(offset[2])
         self._joint_depth = self._joint_depth + dz
         self._centre_depth = self._centre_depth + dz
 

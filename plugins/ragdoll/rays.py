@@ -9,6 +9,7 @@ body and the higher its reliability, the likelier it joins; each chosen ray pull
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -157,16 +158,30 @@ def ray_scores(
     (``foot_l`` may serve ``foot_r``: paper 001 reports left and right mixed up by the detector).
     Other pairs score −inf.
     """
+    # Only the allowed pairs (one or two slots per ray) are scored, not every slot × ray.
+    slot, ray = _allowed_pairs(tuple(slot_names), tuple(names), swap_sides)
+    d = ray_distance(np.asarray(anchor_points)[slot], np.asarray(directions)[ray])
+    out = np.full((len(slot_names), len(names)), -np.inf)
+    out[slot, ray] = np.asarray(reliability, dtype=np.float64)[ray] * np.exp(-0.5 * (d / sigma) ** 2)
+    return out
+
+
+@functools.lru_cache(maxsize=256)
+def _allowed_pairs(
+    slot_names: tuple[str, ...], names: tuple[str, ...], swap_sides: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """(slot, ray) index pairs a ray may serve (see :func:`ray_scores`); a person's hint names
+    repeat from frame to frame, so they are worked out once per name list."""
     index = {name: i for i, name in enumerate(slot_names)}
-    own = np.array([index.get(n, -1) for n in names], dtype=np.int64)
-    other = np.array(
-        [index.get(_swap_side(n), -1) if swap_sides else -1 for n in names], dtype=np.int64
-    )
-    slot = np.arange(len(index))[:, None]
-    allowed = (slot == own[None, :]) | (slot == other[None, :])
-    d = ray_distance(np.asarray(anchor_points)[:, None, :], np.asarray(directions)[None, :, :])
-    score = np.asarray(reliability, dtype=np.float64)[None, :] * np.exp(-0.5 * (d / sigma) ** 2)
-    return np.where(allowed, score, -np.inf)
+    own = [index.get(n, -1) for n in names]
+    other = [index.get(_swap_side(n), -1) if swap_sides else -1 for n in names]
+    slot = np.array(own + other, dtype=np.int64)
+    ray = np.tile(np.arange(len(names)), 2)
+    keep = slot >= 0
+    slot, ray = slot[keep], ray[keep]
+    slot.setflags(write=False)
+    ray.setflags(write=False)
+    return slot, ray
 
 
 def choose_rays(scores: np.ndarray, min_score: float = 0.0) -> np.ndarray:
@@ -201,34 +216,6 @@ def choose_rays(scores: np.ndarray, min_score: float = 0.0) -> np.ndarray:
         s[slot, :] = -np.inf
         s[:, ray] = -np.inf
     return out
-
-
-def bundle_fit(
-    points: np.ndarray, directions: np.ndarray, weights: np.ndarray, ridge: float = 0.0
-) -> np.ndarray:
-    """The rigid shift ``t`` (3,) that brings ``points`` (S, 3) closest to their rays (S, 3 unit).
-
-    The equilibrium of paper 001's ray forces (Fig. 3) for the ragdoll taken as one rigid body:
-    ``argmin_t Σ_s w_s |P_s (c_s + t)|² + ridge · Σ_s w_s |t|²`` with ``P_s = I − d_s d_sᵀ`` the
-    projection off ray ``s``. Rays from one camera are nearly parallel, so the depth along them is
-    weakly determined (its stiffness is ``Σ w sin²`` of the bundle's spread): the ridge keeps a
-    frame's depth step small, and gives a single ray a purely sideways shift.
-
-    Examples
-    --------
-    >>> rays = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])
-    >>> bundle_fit(np.array([[0.0, 1.0, 4.0], [3.0, 1.0, 4.0]]), rays, np.ones(2)).round(6) + 0.0
-    array([ 0., -1.,  0.])
-    """
-    c = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
-    w = np.asarray(weights, dtype=np.float64).reshape(-1)
-    if len(c) == 0:
-        return np.zeros(3)
-    weighted = w[:, None, None] * (np.eye(3)[None] - d[:, :, None] * d[:, None, :])
-    lhs = weighted.sum(axis=0) + ridge * w.sum() * np.eye(3)
-    rhs = -np.einsum("sij,sj->i", weighted, c)
-    return np.linalg.lstsq(lhs, rhs, rcond=None)[0]
 
 
 def travel_turn(forward: np.ndarray, velocity: np.ndarray, up: np.ndarray, max_turn: float) -> float:

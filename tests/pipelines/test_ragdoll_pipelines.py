@@ -83,7 +83,8 @@ def test_pymunk_pipeline_runs_on_a_rendered_walk(walk_right, tmp_path):
     )
     assert result.returncode == 0, result.stderr
     labels = _labels(record, "/ragdoll/action")
-    assert list(labels) == [0] and len(labels[0]) == 20
+    # Every frame but the first, whose rest-pose ragdoll has no travel yet and claims no label.
+    assert list(labels) == [0] and len(labels[0]) == 19
     assert set(labels[0]) <= {"stand", "walk", "run"}
 
 
@@ -128,5 +129,7 @@ def test_video_pipeline_tracks_and_labels_real_pedestrians(tmp_path):
     share = frames.count("walk") / len(frames)
     print(f"walk share of tracked frames: {share:.2f} over {len(labels)} tracks, {len(frames)} frames")
     assert set(frames) <= {"stand", "walk", "run"}
-    # Pedestrians walk. Measured: 0.59 of 280 tracked frames (150 frames: 0.59 of 1014).
+    # Pedestrians walk. Measured: 0.57 of 255 labelled frames (2026-12-14; a track's first frame,
+    # and frames whose hints all have reliability 0, get no label). The share moves with the
+    # hints (hints.silhouette, hints.track): 0.45–0.57 over the day's versions.
     assert share > 0.5

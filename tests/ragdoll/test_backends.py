@@ -9,6 +9,7 @@ from plugins.ragdoll.body import BODIES, BODY_INDEX, body_centres, rest_joints
 from plugins.ragdoll.bullet import PybulletRagdoll
 from plugins.ragdoll.controller import ControlSettings, PersonRagdoll
 from plugins.ragdoll.planar import PymunkRagdoll, planar_axes, planar_limits
+from plugins.ragdoll.rigid_track import TrackSettings
 from tests.ragdoll.helpers import procrustes_mpjpe
 
 UP = np.array([0.0, -1.0, 0.0])  # world up in an upright camera's frame
@@ -79,7 +80,9 @@ def test_rays_from_a_known_pose_pull_the_pybullet_ragdoll_onto_it(bullet):
     points = _hint_points(centres, truth, bullet.masses)
     rays = points / np.linalg.norm(points, axis=1, keepdims=True)
     follower = PybulletRagdoll(1.75, facing_camera(truth[JOINTS.index("pelvis")], UP))
-    person = PersonRagdoll(follower, UP, ControlSettings(), None)
+    # Started at the truth's depth, as the pymunk test below: a firm start keeps the track from
+    # trading that depth for a better fit of a still wrongly bent pose.
+    person = PersonRagdoll(follower, UP, ControlSettings(track=TrackSettings(depth_share=0.01)), None)
     try:
         before = procrustes_mpjpe(truth, follower.state()[1])
         for _ in range(40):
@@ -119,9 +122,9 @@ def _planar_pull(seed: int) -> tuple[float, float, float]:
     points = _hint_points(centres, target, truth.masses)
     rays = points / np.linalg.norm(points, axis=1, keepdims=True)
     follower = PymunkRagdoll(1.75, np.array([0.0, 0.0, 4.0]))
-    # The follower starts at the truth's depth; a stiffer ridge keeps the rigid fit from trading
+    # The follower starts at the truth's depth; a firm start keeps the position track from trading
     # that depth for a better fit of a still wrongly bent pose.
-    person = PersonRagdoll(follower, UP, ControlSettings(bundle_ridge=0.1), None)
+    person = PersonRagdoll(follower, UP, ControlSettings(track=TrackSettings(depth_share=0.01)), None)
     before = np.linalg.norm((follower.state()[1] - target)[:, :2], axis=1).mean()
     for _ in range(30):
         person.step(rays, HINTS, np.ones(len(HINTS)))

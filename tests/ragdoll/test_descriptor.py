@@ -12,6 +12,7 @@ from plugins.ragdoll.descriptor import (
     canonical_pose,
     mirror_canonical,
     pose_descriptor,
+    seen_speed,
     temporal_descriptor,
     travel_speed,
 )
@@ -87,20 +88,17 @@ def test_travel_speed_is_horizontal_statures_per_second_and_ignores_the_bob():
     assert travel_speed(hips[:1], np.ones(1), 30.0, 12).tolist() == [0.0]
 
 
-def test_travel_speed_discounts_a_far_persons_depth_but_not_their_sideways_travel():
+def test_seen_speed_discounts_a_far_persons_depth_but_not_their_sideways_travel():
     up = np.array([0.0, -1.0, 0.0])  # camera frame, y down
-    steps = np.arange(30.0)[:, None]
-    statures = np.full(30, 1.75)
     for depth in (3.0, 30.0):
-        sideways = np.array([-0.75, 0.0, depth]) + steps * [0.05, 0.0, 0.0]
-        towards = np.array([0.0, 0.0, depth]) - steps * [0.0, 0.0, 0.05]
-        truth = travel_speed(sideways, statures, 30.0, 12, up)[-1]
-        seen_sideways = travel_speed(sideways, statures, 30.0, 12, up, sight_scale=0.07)[-1]
-        seen_towards = travel_speed(towards, statures, 30.0, 12, up, sight_scale=0.07)[-1]
+        where = np.array([0.0, 0.3, depth])
+        sideways, towards = np.array([1.5, 0.2, 0.0]), np.array([0.0, 0.2, -1.5])
+        truth = seen_speed(where, sideways, 1.75, up)
+        assert truth == pytest.approx(1.5 / 1.75)  # horizontal only: the bob is left out
         # Across the rays the camera sees travel as it is, at any distance.
-        assert seen_sideways == pytest.approx(truth, rel=0.01)
-        angular = 1.75 / towards[-1, 2]
+        assert seen_speed(where, sideways, 1.75, up, sight_scale=0.07) == pytest.approx(truth)
+        angular = 1.75 / np.linalg.norm(where)
         kept = angular**2 / (angular**2 + 0.07**2)
-        assert seen_towards == pytest.approx(truth * kept, rel=0.01)
+        assert seen_speed(where, towards, 1.75, up, sight_scale=0.07) == pytest.approx(truth * kept)
         # Near (3 m) the depth keeps nearly all of its travel, far (30 m) well under half.
         assert kept > 0.95 if depth < 10 else kept < 0.45

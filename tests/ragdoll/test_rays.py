@@ -6,7 +6,6 @@ import pytest
 from plugins.ragdoll.rays import (
     ANCHORS,
     assumed_camera,
-    bundle_fit,
     choose_rays,
     initial_depth,
     initial_pelvis,
@@ -73,20 +72,6 @@ def test_initial_depth_from_apparent_height_and_focal_length():
     pelvis = initial_pelvis(camera, np.zeros((0, 2)), (300.0, 200.0, 80.0, 224.0), 1.75, 9.0)
     assert pelvis[2] == pytest.approx(640 * 1.75 / 224.0)
     assert pelvis[1] > 0.0  # below the image centre: y down
-
-
-def test_bundle_fit_moves_points_onto_their_rays():
-    rng = np.random.default_rng(1)
-    targets = rng.normal(size=(8, 3)) * 0.4 + np.array([0.3, -0.2, 4.0])
-    rays = targets / np.linalg.norm(targets, axis=1, keepdims=True)
-    shift = np.array([0.2, -0.1, 0.7])
-    t = bundle_fit(targets - shift, rays, np.ones(8))
-    np.testing.assert_allclose(t, shift, atol=1e-9)
-    # The ridge shortens the step most along the rays, where the bundle is least sure.
-    damped = bundle_fit(targets - shift, rays, np.ones(8), ridge=0.1)
-    assert abs(damped[2]) < abs(shift[2]) and np.all(np.abs(damped) <= np.abs(shift) + 1e-9)
-    assert (shift[2] - damped[2]) / shift[2] > (shift[0] - damped[0]) / shift[0]
-    np.testing.assert_array_equal(bundle_fit(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), 0.0)
 
 
 def test_travel_turn_turns_toward_horizontal_motion_within_its_limit():
