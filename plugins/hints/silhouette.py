@@ -30,7 +30,6 @@ def estimate_camera_motion(
     previous_grey: np.ndarray,
     grey: np.ndarray,
     static: np.ndarray | None = None,
-    prior: np.ndarray | None = None,
     max_corners: int = 400,
 ) -> np.ndarray:
     """Homography taking pixels of ``grey`` to the same scene points in ``previous_grey``.
@@ -45,9 +44,6 @@ def estimate_camera_motion(
     static : ndarray of uint8, shape (H, W), optional
         Where corners may be taken in ``previous_grey`` (non-zero): away from people, whose
         corners would bias the fit.
-    prior : ndarray, shape (3, 3), optional
-        A guess of the result; the flow search starts where it puts each corner, so motions far
-        beyond the flow's reach are still found when the guess is close.
     max_corners : int
 
     Returns
@@ -55,24 +51,16 @@ def estimate_camera_motion(
     ndarray, shape (3, 3)
     """
     corners = cv2.goodFeaturesToTrack(previous_grey, max_corners, 0.01, 10, mask=static)
-    fallback = np.eye(3) if prior is None else prior
     if corners is None or len(corners) < 8:
-        return fallback
-    start = cv2.perspectiveTransform(corners, np.linalg.inv(fallback)).astype(np.float32)
+        return np.eye(3)
     moved, status, _ = cv2.calcOpticalFlowPyrLK(
-        previous_grey,
-        grey,
-        corners,
-        start,
-        winSize=(21, 21),
-        maxLevel=3,
-        flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        previous_grey, grey, corners, None, winSize=(21, 21), maxLevel=3
     )
     tracked = status[:, 0] == 1
     if tracked.sum() < 8:
-        return fallback
+        return np.eye(3)
     homography, _ = cv2.findHomography(moved[tracked], corners[tracked], cv2.RANSAC, 1.5)
-    return fallback if homography is None else homography
+    return np.eye(3) if homography is None else homography
 
 
 class StabilisedBackground:
@@ -81,9 +69,9 @@ class StabilisedBackground:
     The model lives in the coordinates of the first frame. Each new frame is registered to a
     running average of the registered background (starting from the previous frame's
     registration), so errors do not accumulate as they would when chaining frame-to-frame
-    motions; the mixture model
-    classifies the registered frame and the foreground is warped back. MOG2's shadow label
-    (pixels darker than the background by a bounded ratio, Prati et al. 2003) counts as background.
+    motions; the mixture model classifies the registered frame and the foreground is warped back.
+    MOG2's shadow label (pixels darker than the background by a bounded ratio, Prati et al. 2003)
+    counts as background.
     """
 
     def __init__(
@@ -107,20 +95,32 @@ class StabilisedBackground:
             return (self.model.apply(image, learningRate=learning_rate) == 255).astype(np.uint8)
         height, width = image.shape[:2]
         if self.reference_grey is not None:
-            self.to_reference = estimate_camera_motion(
-                self.reference_grey.astype(np.uint8),
-                cv2.cvtColor(image, cv2.COLOR_BGR2GRAY),
-                self.static_reference,
-                self.to_reference,
+            # Registered first by the last frame's motion, the frame is only a shake away from
+            # the reference; the flow finds that residual.
+            guess = cv2.warpPerspective(
+                cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), self.to_reference, (width, height),
+                borderMode=cv2.BORDER_REPLICATE,
             )
+            residual = estimate_camera_motion(
+                self.reference_grey.astype(np.uint8), guess, self.static_reference
+            )
+            self.to_reference = residual @ self.to_reference
         registered = cv2.warpPerspective(
             image, self.to_reference, (width, height), borderMode=cv2.BORDER_REPLICATE
         )
         label = self.model.apply(registered, learningRate=learning_rate)
         moving = (label == 255).astype(np.uint8)
-        self.static_reference = (cv2.dilate(moving, np.ones((15, 15), np.uint8)) == 0).astype(
-            np.uint8
+        # Corners and the running average come from the scene this frame sees, not from the
+        # smeared border that fills the part of the reference it does not (a fifth of the real
+        # clip's frames, whose camera drifts 50-80 px from the first one).
+        seen = cv2.warpPerspective(
+            np.ones((height, width), np.uint8), self.to_reference, (width, height),
+            flags=cv2.INTER_NEAREST,
         )
+        self.static_reference = (
+            (cv2.dilate(moving, np.ones((15, 15), np.uint8)) == 0)
+            & (cv2.erode(seen, np.ones((5, 5), np.uint8)) > 0)
+        ).astype(np.uint8)
         registered_grey = cv2.cvtColor(registered, cv2.COLOR_BGR2GRAY).astype(np.float32)
         if self.reference_grey is None:
             self.reference_grey = registered_grey
@@ -148,43 +148,111 @@ def clean_mask(mask: np.ndarray, open_size: int, close_size: tuple[int, int]) ->
 
 @dataclass(frozen=True)
 class Blob:
-    """One connected foreground region: its box (x, y, w, h), centroid, area and outline (N×2)."""
+    """One person-like foreground region (a component, or a stack of them): its box (x, y, w, h),
+    centroid, area and outline (N×2)."""
 
     box: tuple[int, int, int, int]
     centroid: np.ndarray
     axis_x: float  # median column of the blob's pixels: the body's vertical axis
     area: int
     contour: np.ndarray
-    solidity: float  # area over convex-hull area
+    solidity: float  # outline's area (a joined stack's bridged) over its convex hull's
+
+
+def stacked_groups(
+    stats: np.ndarray, max_gap: float = 0.3, min_overlap: float = 0.5
+) -> list[list[int]]:
+    """Components that are pieces of one body stacked one above the other, as groups of indices.
+
+    Background subtraction cuts a person across where their clothes match the background (a dark
+    coat against a dark shop front): the head and chest come out as one blob, the legs as another,
+    and each alone is too small or too squat to be a person. Two boxes join when they overlap
+    horizontally by at least ``min_overlap`` of the narrower one's width and the vertical gap
+    between them is at most ``max_gap`` of their joint height, one pair at a time and the joined
+    box tested again, so a body cut twice joins whole. The gap is scale-free, unlike a morphological closing's fixed kernel, which
+    bridges a near person's cut less often than a far one's.
+
+    Parameters
+    ----------
+    stats : ndarray, shape (N, 4)
+        Boxes ``(x, y, w, h)``.
+
+    Returns
+    -------
+    list of list of int
+        Every index in exactly one group, each group sorted.
+    """
+    boxes = np.asarray(stats, dtype=np.float64).reshape(-1, 4).copy()
+    groups = [[index] for index in range(len(boxes))]
+    while len(boxes) > 1:
+        x, y, w, h = boxes.T
+        right, bottom = x + w, y + h
+        overlap = np.minimum(right[:, None], right[None, :]) - np.maximum(x[:, None], x[None, :])
+        gap = np.maximum(y[:, None], y[None, :]) - np.minimum(bottom[:, None], bottom[None, :])
+        joint = np.maximum(bottom[:, None], bottom[None, :]) - np.minimum(y[:, None], y[None, :])
+        narrower = np.minimum(w[:, None], w[None, :])
+        join = np.triu((overlap >= min_overlap * narrower) & (gap <= max_gap * joint), k=1)
+        if not join.any():
+            break
+        # One join at a time, then test again: the joined box may reach a third piece.
+        a, b = np.argwhere(join)[0]
+        low = np.minimum(boxes[a, :2], boxes[b, :2])
+        high = np.maximum(boxes[a, :2] + boxes[a, 2:], boxes[b, :2] + boxes[b, 2:])
+        boxes[a] = np.concatenate([low, high - low])
+        groups[a] += groups[b]
+        boxes = np.delete(boxes, b, axis=0)
+        del groups[b]
+    return [sorted(group) for group in groups]
 
 
 def person_blobs(
-    mask: np.ndarray, min_area: int, min_aspect: float = 1.1, max_aspect: float = 5.0
+    mask: np.ndarray,
+    min_area: int,
+    min_aspect: float = 1.1,
+    max_aspect: float = 5.0,
+    max_gap: float = 0.0,
 ) -> list[Blob]:
-    """Connected components that could be a standing person, left to right.
+    """Connected components, or stacks of them, that could be a standing person, left to right.
 
-    A blob is kept when its area is at least ``min_area`` pixels and its height-to-width ratio lies
-    in ``[min_aspect, max_aspect]``.
+    With ``max_gap`` > 0, components at least a quarter of ``min_area`` are first joined into
+    bodies by :func:`stacked_groups`; the pieces of a group are bridged by a vertical closing over
+    the gap, so the group has one outline. A blob is kept when its area is at least ``min_area``
+    pixels and its height-to-width ratio lies in ``[min_aspect, max_aspect]``.
     """
-    count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    pieces = [index for index in range(1, count) if stats[index, 4] >= min_area / 4]
+    groups = (
+        [[pieces[i] for i in group] for group in stacked_groups(stats[pieces, :4], max_gap)]
+        if max_gap > 0
+        else [[index] for index in pieces]
+    )
     blobs = []
-    for index in range(1, count):
-        x, y, w, h, area = (int(v) for v in stats[index])
+    for group in groups:
+        x = int(stats[group, 0].min())
+        y = int(stats[group, 1].min())
+        w = int((stats[group, 0] + stats[group, 2]).max()) - x
+        h = int((stats[group, 1] + stats[group, 3]).max()) - y
+        area = int(stats[group, 4].sum())
         if area < min_area or not min_aspect <= h / w <= max_aspect:
             continue
-        inside = (labels[y : y + h, x : x + w] == index).astype(np.uint8)
-        contours, _ = cv2.findContours(inside, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        inside = np.isin(labels[y : y + h, x : x + w], group).astype(np.uint8)
+        outline = inside
+        if len(group) > 1:
+            bridge = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 2 * int(max_gap * h) + 1))
+            outline = cv2.morphologyEx(inside, cv2.MORPH_CLOSE, bridge)
+        contours, _ = cv2.findContours(outline, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         contour = max(contours, key=len)[:, 0, :].astype(np.float64) + (x, y)
         hull_area = cv2.contourArea(cv2.convexHull(contour.astype(np.float32)))
-        columns = np.nonzero(inside)[1]
+        rows, columns = np.nonzero(inside)
         blobs.append(
             Blob(
                 box=(x, y, w, h),
-                centroid=centroids[index],
+                centroid=np.array([columns.mean() + x, rows.mean() + y]),
                 axis_x=float(np.median(columns) + x),
                 area=area,
                 contour=contour,
-                solidity=min(1.0, area / max(hull_area, 1.0)),
+                # Of the bridged outline: the cut a group was joined across is no hollow.
+                solidity=min(1.0, int(outline.sum()) / max(hull_area, 1.0)),
             )
         )
     return sorted(blobs, key=lambda blob: blob.box[0])
@@ -244,16 +312,22 @@ def blob_quality(blob: Blob) -> float:
     return float(np.sqrt(aspect * fill))
 
 
+FOOT_ZONE = 0.85
+"""Feet are extremities below this share of the box height: a foot in stride rises about 0.1
+statures, while the bottom quarter (W4's zone) also takes the lower end of a bag, a hand or a
+mask fragment beside the legs (measured on the real clip's frames)."""
+
+
 def silhouette_parts(blob: Blob) -> list[tuple[str, float, float, float]]:
     """Head, hands, feet and torso of one silhouette as ``(name, x, y, reliability)`` (W4 Sec. 5).
 
     Extremities (:func:`boundary_extremities`) are classed by their position in the blob's box,
     relative to the body's vertical axis (the median column) and in units of the box height:
     the head is the extremity in the top quarter nearest the axis (else the highest boundary
-    point, nearest the axis among equals); feet are the extremities in the bottom quarter (else
-    the lowest point), at most the two farthest apart; hands are extremities between 20% and 70%
-    of the height lying more than 0.15 heights off the axis, at most one per side; the torso is
-    the centroid.
+    point, nearest the axis among equals); feet are the extremities below ``FOOT_ZONE`` of the
+    height (else the lowest point), at most the two farthest apart; hands are extremities
+    between 20% and 70% of the height lying more than 0.15 heights off the axis, at most one per
+    side; the torso is the centroid.
     Sides are named as for a person facing the camera (their right on the image's left); a
     silhouette cannot tell front from back, and the ragdoll's ray choice tolerates swaps.
     Reliability is the blob's :func:`blob_quality` times the extremity's distance from the
@@ -287,7 +361,7 @@ def silhouette_parts(blob: Blob) -> list[tuple[str, float, float, float]]:
         highest = np.flatnonzero(contour[:, 1] == contour[:, 1].min())
         add("head", int(highest[np.argmin(np.abs(across[highest]))]), fallback=True)
 
-    bottom = extremities[height_frac[extremities] > 0.75]
+    bottom = extremities[height_frac[extremities] > FOOT_ZONE]
     if len(bottom) == 0:
         add("foot_r", int(np.argmax(contour[:, 1])), fallback=True)
     else:
@@ -414,6 +488,11 @@ class SilhouetteHints(Node):
         )
         min_aspect: float = Field(1.1, gt=0, description="Smallest blob height/width.")
         max_aspect: float = Field(5.0, gt=0, description="Largest blob height/width.")
+        max_gap: float = Field(
+            0.3,
+            ge=0,
+            description="Join blobs stacked with a vertical gap up to this share of their height.",
+        )
         stabilised: bool = Field(
             False,
             description="Report hints in the reference frame's pixels (camera shake and pan removed).",
@@ -446,7 +525,9 @@ class SilhouetteHints(Node):
         people = []
         if self.seen > self.params.warmup:
             min_area = int(self.params.min_area * mask.size)
-            blobs = person_blobs(mask, min_area, self.params.min_aspect, self.params.max_aspect)
+            blobs = person_blobs(
+                mask, min_area, self.params.min_aspect, self.params.max_aspect, self.params.max_gap
+            )
             for index, blob in enumerate(blobs):
                 box = tuple(float(v) / scale for v in blob.box)
                 parts = [

@@ -6,6 +6,14 @@ by the Hungarian algorithm on an IoU plus centroid-distance cost, gated so that 
 match; tracks move with a constant-velocity model, are born after ``min_hits`` consecutive
 matches and die after ``max_misses`` frames without one (the scheme of SORT, Bewley et al. 2016,
 without its Kalman filter).
+
+Silhouettes drop out for many frames at a time (a person who pauses fades into the background
+model, a passer-by hides them), so a confirmed track outlives its misses by far more than SORT's
+few frames: while lost it stops moving after ``coast`` frames of extrapolation (a blob's velocity
+is too noisy to trust further) and its gate widens by ``reach`` box heights per frame, about a
+walker's speed, so that the person found again near where they were lost takes their old id back
+(re-identification by position, the lost-track recovery of DeepSORT's matching cascade, Wojke et
+al. 2017, without the appearance term).
 """
 
 from __future__ import annotations
@@ -50,7 +58,10 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def association_cost(
-    predicted: np.ndarray, detected: np.ndarray, max_distance: float, max_scale: float = np.inf
+    predicted: np.ndarray,
+    detected: np.ndarray,
+    max_distance: float | np.ndarray,
+    max_scale: float = np.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cost of explaining each detection by each track, and which pairs pass the gate.
 
@@ -67,8 +78,8 @@ def association_cost(
     predicted : ndarray, shape (N, 4)
         Tracks' predicted boxes ``(x, y, w, h)``.
     detected : ndarray, shape (M, 4)
-    max_distance : float
-        Gate on the centre distance, in box heights.
+    max_distance : float or ndarray, shape (N,)
+        Gate on the centre distance, in box heights; one per track or one for all.
     max_scale : float
         Gate on the ratio of the boxes' heights (≥ 1).
 
@@ -85,7 +96,8 @@ def association_cost(
     height = np.maximum((predicted[:, None, 3] + detected[None, :, 3]) / 2, 1e-9)
     relative = distance / height
     scale = np.abs(np.log(np.maximum(predicted[:, None, 3], 1e-9) / np.maximum(detected[None, :, 3], 1e-9)))
-    feasible = (relative <= max_distance) & (scale <= np.log(max_scale))
+    gate = np.broadcast_to(np.asarray(max_distance, dtype=np.float64), (len(predicted),))
+    feasible = (relative <= gate[:, None]) & (scale <= np.log(max_scale))
     return (1.0 - box_iou(predicted, detected)) + relative, feasible
 
 
@@ -124,8 +136,9 @@ class Track:
     misses: int = 0
     id: int | None = None  # given when the track is confirmed
 
-    def predicted(self) -> np.ndarray:
-        shift = self.velocity * (self.misses + 1)
+    def predicted(self, coast: int) -> np.ndarray:
+        """The box moved on by the velocity for this frame, for at most ``coast`` frames."""
+        shift = self.velocity * min(self.misses + 1, coast)
         return np.concatenate([self.box[:2] + shift, self.box[2:]])
 
 
@@ -139,11 +152,16 @@ class BoxTracker:
     max_misses : int
         Frames a confirmed track survives without a match (death after that).
     max_distance : float
-        Association gate, in box heights (see :func:`association_cost`).
+        Association gate, in box heights (see :func:`association_cost`), for a track matched in
+        the previous frame.
     velocity_smoothing : float
         Weight of the newest displacement in the exponentially smoothed velocity.
     max_scale : float
         Association gate on the ratio of box heights (see :func:`association_cost`).
+    reach : float
+        Widening of the gate per missed frame, in box heights.
+    coast : int
+        Frames a missed track's box is moved on by its velocity; after that it waits in place.
     """
 
     def __init__(
@@ -153,8 +171,11 @@ class BoxTracker:
         max_distance: float = 1.0,
         velocity_smoothing: float = 0.5,
         max_scale: float = np.inf,
+        reach: float = 0.02,
+        coast: int = 5,
     ) -> None:
         self.min_hits, self.max_misses, self.max_scale = min_hits, max_misses, max_scale
+        self.reach, self.coast = reach, coast
         self.max_distance, self.velocity_smoothing = max_distance, velocity_smoothing
         self.tracks: list[Track] = []
         self.next_id = 0
@@ -162,9 +183,19 @@ class BoxTracker:
     def update(self, boxes: np.ndarray) -> np.ndarray:
         """Match this frame's boxes (M×4) to the tracks; returns each box's track id, or -1."""
         boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-        predicted = np.array([track.predicted() for track in self.tracks]).reshape(-1, 4)
-        cost, feasible = association_cost(predicted, boxes, self.max_distance, self.max_scale)
-        matches, lost, new = assign(cost, feasible)
+        predicted = np.array([track.predicted(self.coast) for track in self.tracks]).reshape(-1, 4)
+        gate = self.max_distance + self.reach * np.array([track.misses for track in self.tracks])
+        cost, feasible = association_cost(predicted, boxes, gate, self.max_scale)
+        # Confirmed tracks choose first (the cascade of DeepSORT): a tentative track, often born
+        # of a fragment, must not take a body from the track that has followed it for seconds.
+        confirmed = np.array([track.id is not None for track in self.tracks], dtype=bool)
+        matches, new = [], np.arange(len(boxes))
+        for stage in (np.flatnonzero(confirmed), np.flatnonzero(~confirmed)):
+            pairs, _, _ = assign(cost[np.ix_(stage, new)], feasible[np.ix_(stage, new)])
+            matches += [(stage[row], new[col]) for row, col in pairs]
+            new = np.delete(new, pairs[:, 1])
+        matched = {row for row, _ in matches}
+        lost = [row for row in range(len(self.tracks)) if row not in matched]
         ids = np.full(len(boxes), -1, dtype=np.int64)
         for row, col in matches:
             track = self.tracks[row]
@@ -222,9 +253,13 @@ class TrackHints(Node):
         # Defaults measured on the real pedestrian clip, whose silhouettes split and merge: a
         # track that may jump a full box height (the old gate) or between a body and its fragment
         # moved its box at 1.9 box heights/s median, a run; these gates give 0.6, a walk.
+        # A silhouette lost for up to 2 s at 50 fps (a pause into the background, an occlusion)
+        # takes its id back when found within a walker's reach: on the real clip's 150 frames
+        # 76 ids become 42 (34 with the silhouette's stacked-blob join), 1014 tracked person-frames
+        # 1317 (notes/paper001_real_video.md).
         min_hits: int = Field(5, ge=1, description="Consecutive matches before a track gets an id.")
         max_misses: int = Field(
-            10, ge=0, description="Frames a track coasts unmatched before it dies."
+            100, ge=0, description="Frames a track survives unmatched before it dies."
         )
         max_distance: float = Field(
             0.5, gt=0, description="Gate: centre distance at most this many box heights."
@@ -233,12 +268,18 @@ class TrackHints(Node):
         max_scale: float = Field(
             1.5, ge=1, description="Gate: box heights differ by at most this factor."
         )
+        reach: float = Field(
+            0.02,
+            ge=0,
+            description="Gate widening per missed frame, in box heights (0.02: a walk at 50 fps).",
+        )
+        coast: int = Field(5, ge=1, description="Missed frames a track moves on by its velocity.")
 
     def __init__(self, params, context):  # type: ignore[no-untyped-def]
         super().__init__(params, context)
         self.tracker = BoxTracker(
             params.min_hits, params.max_misses, params.max_distance, params.velocity_smoothing,
-            params.max_scale,
+            params.max_scale, params.reach, params.coast,
         )
 
     def process(self, frame: int, hints: BodyPartHints) -> dict[str, BodyPartHints]:

@@ -113,6 +113,33 @@ def test_blob_filters_drop_specks_and_lying_shapes():
     assert len(blobs) == 1 and blobs[0].box[0] < 60
 
 
+def test_a_body_cut_across_joins_whole_and_neighbours_stay_apart():
+    mask = np.zeros((240, 400), np.uint8)
+    truth = draw_figure(mask, 80, 20, 1)
+    mask[20 + 70 : 20 + 84, :200] = 0  # cut across the waist: chest and legs come apart
+    cv2.ellipse(mask, (170, 120), (16, 55), 0, 0, 360, 1, -1)  # a neighbour at the same height
+    cv2.ellipse(mask, (320, 60), (12, 35), 0, 0, 360, 1, -1)  # a person stacked on another,
+    cv2.ellipse(mask, (320, 202), (12, 35), 0, 0, 360, 1, -1)  # far below (gap 0.35 H)
+    assert len(person_blobs(mask, min_area=400)) == 4  # the legs alone; the chest is too squat
+    blobs = person_blobs(mask, min_area=400, max_gap=0.3)
+    assert [blob.box[0] < 40 for blob in blobs] == [True, False, False, False]
+    whole = blobs[0]
+    assert whole.box[1] == 20 and whole.box[1] + whole.box[3] > 185
+    parts = {name: (x, y) for name, x, y, _ in silhouette_parts(whole)}
+    assert abs(parts["head"][1] - truth["head"][1]) < 0.1 * whole.box[3]
+    assert abs(parts["foot_l"][1] - truth["foot_l"][1]) < 0.1 * whole.box[3]
+
+
+def test_feet_are_at_the_bottom_not_a_bag_beside_the_legs():
+    mask = np.zeros((240, 320), np.uint8)
+    truth = draw_figure(mask, 160, 30, 1)
+    cv2.line(mask, (172, 100), (200, 160), 1, 9)  # a bag swinging from the hip, ending at 0.75 H
+    (blob,) = person_blobs(mask, min_area=500)
+    feet = [(x, y) for name, x, y, _ in silhouette_parts(blob) if name.startswith("foot_")]
+    assert len(feet) == 2
+    assert all(y > truth["foot_l"][1] - 0.1 * blob.box[3] for _, y in feet)
+
+
 def textured_background(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
     noise = rng.integers(0, 255, (height // 8, width // 8, 3), dtype=np.uint8)
     return cv2.GaussianBlur(

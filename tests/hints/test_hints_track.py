@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.hints.track import BoxTracker, TrackHints, assign, association_cost, box_iou
+from plugins.hints.track import BoxTracker, Track, TrackHints, assign, association_cost, box_iou
 from plugins.messages import BodyPart, BodyPartHints, PersonHints
 from workbench import Context
 
@@ -102,3 +102,40 @@ def test_association_gate_refuses_a_fragment_of_the_tracked_body():
     assert feasible.tolist() == [[True, False]]
     _, ungated = association_cost(track, np.array([whole, legs]), max_distance=1.0)
     assert ungated.tolist() == [[True, True]]
+
+
+def test_a_lost_track_takes_its_id_back_within_reach_and_not_beyond():
+    tracker = BoxTracker(min_hits=2, max_misses=60, max_distance=0.5, reach=0.02, coast=2)
+    standing = np.array([[100.0, 50.0, 20.0, 60.0]])
+    for _ in range(5):
+        tracker.update(standing)
+    for _ in range(40):  # faded into the background for 40 frames (0.8 s at 50 fps)
+        tracker.update(np.zeros((0, 4)))
+    # Found again 0.6 box heights away, beyond the one-frame gate (0.5) but within 0.5 + 40 × 0.02.
+    assert tracker.update(standing + [36.0, 0.0, 0.0, 0.0]).tolist() == [0]
+    for _ in range(5):
+        tracker.update(np.zeros((0, 4)))
+    # Two box heights away after 5 frames is another person: a new, tentative track.
+    assert tracker.update(standing + [156.0, 0.0, 0.0, 0.0]).tolist() == [-1]
+
+
+def test_a_lost_track_waits_where_it_was_after_coasting():
+    tracker = BoxTracker(min_hits=2, max_misses=60, max_distance=0.5, reach=0.0, coast=3)
+    for t in range(6):
+        tracker.update(walkers(t)[:1])  # 6 px/frame to the right
+    for _ in range(30):
+        tracker.update(np.zeros((0, 4)))
+    # Extrapolated for 3 frames only (18 px), not 30 (180 px): still within the 30 px gate there.
+    assert tracker.update(walkers(5)[:1] + [18.0, 0.0, 0.0, 0.0]).tolist() == [0]
+
+
+def test_confirmed_tracks_choose_before_tentative_ones():
+    tracker = BoxTracker(min_hits=3, max_distance=1.0, reach=0.0)
+    body = np.array([[100.0, 50.0, 20.0, 60.0]])
+    for _ in range(3):
+        tracker.update(body)
+    # A fragment-born tentative track sits right on the body's next box; the confirmed track,
+    # slightly farther, still gets it, and the tentative one dies unmatched.
+    tracker.tracks.append(Track(box=body[0] + [6.0, 0.0, 0.0, 0.0], velocity=np.zeros(2), hits=2))
+    assert tracker.update(body + [6.0, 0.0, 0.0, 0.0]).tolist() == [0]
+    assert len(tracker.tracks) == 1 and tracker.tracks[0].id == 0
