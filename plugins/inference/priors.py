@@ -109,7 +109,8 @@ class PriorGrid:
 @dataclass
 class ArmPriors:
     """The priors of one view: per joint pair ``(i, j)`` of :data:`ARM_PAIRS` an ``N_s × N_s`` table
-    ``P_ij`` over grid points that sums to 1."""
+    ``P_ij`` over grid points that sums to 1. Tables are not changed once made (learning makes new
+    priors), so their marginals are computed once."""
 
     view: str
     grid: PriorGrid
@@ -117,6 +118,7 @@ class ArmPriors:
     method: str
     training_clips: list[str] = field(default_factory=list)
     details: dict[str, object] = field(default_factory=dict)
+    _log_marginals: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def uniform(cls, view: str, grid: PriorGrid | None = None) -> ArmPriors:
@@ -134,15 +136,17 @@ class ArmPriors:
     def log_marginal(self, joint: str, points: np.ndarray) -> np.ndarray:
         """``log P(s_i)`` of normalised positions: the marginal of ``P_ij`` over the other joint,
         averaged over the tables that hold the joint."""
-        marginals = []
-        for pair, table in self.tables.items():
-            if joint == pair[0]:
-                marginals.append(table.sum(axis=1))
-            elif joint == pair[1]:
-                marginals.append(table.sum(axis=0))
-        if not marginals:
-            raise KeyError(f"no prior table holds joint {joint!r}")
-        return np.log(np.mean(marginals, axis=0)[self.grid.index(points)])
+        if joint not in self._log_marginals:
+            marginals = []
+            for pair, table in self.tables.items():
+                if joint == pair[0]:
+                    marginals.append(table.sum(axis=1))
+                elif joint == pair[1]:
+                    marginals.append(table.sum(axis=0))
+            if not marginals:
+                raise KeyError(f"no prior table holds joint {joint!r}")
+            self._log_marginals[joint] = np.log(np.mean(marginals, axis=0))
+        return self._log_marginals[joint][self.grid.index(points)]
 
     def header(self) -> dict[str, object]:
         return {
