@@ -165,10 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
 
-    import dask
-    from distributed import Client, LocalCluster
-
-    from workbench.batch import BatchSummary, run_batch
+    from workbench.batch import BatchSummary, local_cluster, run_batch
 
     with tempfile.TemporaryDirectory(prefix="workbench-batch-bench-") as temporary:
         root = Path(temporary)
@@ -203,13 +200,9 @@ def main(argv: list[str] | None = None) -> int:
         with contextlib.ExitStack() as stack:
             addresses = {}
             for workers in (1, 2):
-                with dask.config.set({"distributed.scheduler.allowed-failures": 2}):
-                    cluster = LocalCluster(
-                        n_workers=workers, threads_per_worker=1, processes=True,
-                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                    )
-                stack.enter_context(cluster)
-                stack.enter_context(Client(cluster))
+                # The cluster `--executor dask` starts, started here so that the timings leave out
+                # its start-up (`one_clip.dask_with_cluster_start_s` includes it).
+                cluster = stack.enter_context(local_cluster(workers, retries=2))
                 addresses[workers] = cluster.scheduler_address
                 # Warm every worker (imports, plugin registry) outside the timings.
                 batch(clips[:workers], executor="dask", scheduler=addresses[workers])
@@ -249,6 +242,12 @@ def main(argv: list[str] | None = None) -> int:
         "dask_speedup_2_vs_1": round(speedup, 3),
         "dask_speedup_target": 1.7,
         "raw_two_process_speedup": round(ceiling, 3),
+        # Each repeat's own ratios (its 1- and 2-worker runs follow each other): their spread shows
+        # how much the machine's other load moved the best-of figures above.
+        "dask_speedup_per_repeat": [
+            round(one[0] / two[0], 3) for one, two in zip(timed["dask_1"], timed["dask_2"], strict=True)
+        ],
+        "raw_two_process_speedup_per_repeat": [round(probe, 3) for probe in probes],
         "dask_speedup_of_raw": round(speedup / ceiling, 3),
         "one_clip": {
             "local_s": one_local,

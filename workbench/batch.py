@@ -395,10 +395,39 @@ def _run_process_pool(
                 raise
 
 
+# A batch's own cluster runs one long CPU-bound job per single-threaded worker, a worker per core,
+# with the scheduler and the nannies in this process: with every core running a job, whatever else
+# the cluster does comes out of the jobs' time. Dask's defaults wake every server 50 times a second
+# to time its event loop and each worker 100 times a second to sample its task's stack: CPU worth
+# 10–14% of the jobs' own with 2 workers busy, 2–3% with these (notes/batch.md). Read at start.
+QUIET_CLUSTER_CONFIG: dict[str, object] = {
+    "distributed.worker.profile.enabled": False,  # the dashboard's profile tab, every 10 ms
+    "distributed.admin.tick.interval": "1s",  # only reports an event loop blocked for > 3 s
+    "distributed.worker.memory.monitor-interval": "500ms",  # pause/spill/kill checks, was 100 ms
+    "distributed.admin.system-monitor.interval": "2s",  # the dashboard's CPU/memory plots
+}
+
+
+def local_cluster(workers: int, retries: int) -> Any:
+    """A started ``LocalCluster`` of ``workers`` single-threaded worker processes on loopback, as
+    ``--executor dask`` without ``--scheduler`` runs on (close it, or use it as a context manager).
+
+    A job whose worker died while running it is rerun elsewhere up to ``retries`` times before it
+    is reported as ``KilledWorker`` (the scheduler's ``allowed-failures``).
+    """
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set({**QUIET_CLUSTER_CONFIG, "distributed.scheduler.allowed-failures": retries}):
+        return LocalCluster(  # type: ignore[no-untyped-call]
+            n_workers=workers, threads_per_worker=1, processes=True,
+            host="127.0.0.1", dashboard_address="127.0.0.1:0",
+        )
+
+
 @contextlib.contextmanager
 def _dask_client(scheduler: str | None, workers: int, retries: int) -> Iterator[Any]:
-    import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler is not None:
         try:
@@ -408,14 +437,7 @@ def _dask_client(scheduler: str | None, workers: int, retries: int) -> Iterator[
         with client:
             yield client
         return
-    # The scheduler reads allowed-failures when it starts: a task whose worker died while running
-    # it is rerun elsewhere up to `retries` times before it is reported as KilledWorker.
-    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
-        cluster = LocalCluster(  # type: ignore[no-untyped-call]
-            n_workers=workers, threads_per_worker=1, processes=True,
-            host="127.0.0.1", dashboard_address="127.0.0.1:0",
-        )
-    with cluster, Client(cluster) as client:  # type: ignore[no-untyped-call]
+    with local_cluster(workers, retries) as cluster, Client(cluster) as client:  # type: ignore[no-untyped-call]
         yield client
 
 
@@ -623,6 +645,7 @@ __all__ = [
     "clip_jobs",
     "clip_names",
     "job_fingerprint",
+    "local_cluster",
     "run_batch",
     "run_job",
     "run_jobs",

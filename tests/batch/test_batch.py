@@ -14,7 +14,16 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from workbench.batch import BatchSummary, Job, JobResult, clip_jobs, clip_names, run_batch, run_jobs
+from workbench.batch import (
+    BatchSummary,
+    Job,
+    JobResult,
+    clip_jobs,
+    clip_names,
+    local_cluster,
+    run_batch,
+    run_jobs,
+)
 from workbench.errors import SpecError
 from workbench.recording import Recording
 
@@ -83,16 +92,10 @@ def statuses(summary: BatchSummary) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def shared_cluster(batch_plugin: dict[str, str]) -> Iterator[object]:
-    """A 2-worker cluster on loopback that a test can reach as an external scheduler."""
-    import dask
-    from distributed import Client, LocalCluster
+    """The executor's own 2-worker cluster, which a test can reach as an external scheduler."""
+    from distributed import Client
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": 2}):
-        cluster = LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True,
-            host="127.0.0.1", dashboard_address="127.0.0.1:0",
-        )
-    with cluster, Client(cluster) as client:
+    with local_cluster(2, retries=2) as cluster, Client(cluster) as client:
         yield client
 
 
@@ -117,6 +120,31 @@ def test_a_broken_spec_fails_before_any_job_runs(tmp_path: Path) -> None:
     with pytest.raises(SpecError, match="no_such_node"):
         run_batch(broken, clips, tmp_path / "out", progress=False)
     assert not (tmp_path / "out" / "summary.json").exists()
+
+
+# --- the executor's own cluster ------------------------------------------------------------------
+
+
+def test_the_batch_cluster_leaves_the_cores_to_the_jobs(shared_cluster: object) -> None:
+    """None of its servers samples stacks or ticks every 20 ms (see QUIET_CLUSTER_CONFIG)."""
+
+    def worker_timers(dask_worker: object) -> tuple[bool, float, float]:
+        return (
+            "profile" in dask_worker.periodic_callbacks,  # type: ignore[attr-defined]
+            dask_worker._tick_interval,  # type: ignore[attr-defined]
+            dask_worker.memory_manager.memory_monitor_interval,  # type: ignore[attr-defined]
+        )
+
+    def scheduler_settings(dask_scheduler: object) -> tuple[int, float]:
+        return dask_scheduler.allowed_failures, dask_scheduler._tick_interval  # type: ignore[attr-defined]
+
+    client = shared_cluster
+    timers = client.run(worker_timers)  # type: ignore[attr-defined]
+    assert len(timers) == 2
+    assert set(timers.values()) == {(False, 1.0, 0.5)}
+    assert client.run_on_scheduler(scheduler_settings) == (2, 1.0)  # type: ignore[attr-defined]
+    nannies = client.cluster.workers.values()  # type: ignore[attr-defined]
+    assert {nanny.memory_manager.memory_monitor_interval for nanny in nannies} == {0.5}
 
 
 # --- the same bytes whichever executor -------------------------------------------------------
