@@ -3,8 +3,10 @@
 Runs, in process, the nodes of ``pipelines/ragdoll_action{,_pymunk}.yaml`` — ``dataset.truth`` →
 ``hints.simulated`` (seeded) → ``ragdoll.{pybullet,pymunk}`` → ``action.hmm`` — over rendered
 walk and run clips from three views, and prints one JSON object: per backend × clip × view × seed
-the raw (``/ragdoll/action``) and filtered (``/labels/action``) accuracy and the predicted-label
-counts (one confusion row: a clip's truth label never changes). ``--sweep noise`` instead varies
+the raw (``/ragdoll/action``) and filtered (``/labels/action``, causal) accuracy, the accuracy
+``action.hmm_window`` and ``action.vote`` give in its place (``smoothed``, ``voted``: centred
+windows, so a label may wait for the frames after it; ``pipelines/ab_action_filters.yaml`` runs
+the three), and the predicted-label counts (one confusion row: a clip's truth label never changes). ``--sweep noise`` instead varies
 the detector's position noise and drop-out. Clips are rendered into ``--data`` when missing.
 
 Run: ``.venv/bin/python benchmarks/ragdoll_accuracy.py [--sweep views|noise] [--seeds 0 1 2]``.
@@ -57,7 +59,8 @@ def _load(path: Path) -> list[dict]:
 
 def run_one(job: dict) -> dict:
     """One clip through the nodes: accuracies, predicted-label counts and ms per frame."""
-    from plugins.action.hmm import ActionHMM
+    from plugins.action.hmm import ActionHMM, ActionHMMWindow
+    from plugins.action.vote import ActionVote
     from plugins.hints.simulated import SimulatedHints
     from plugins.ragdoll.nodes import PybulletRagdollNode, PymunkRagdollNode
     from workbench import Context
@@ -69,27 +72,43 @@ def run_one(job: dict) -> dict:
     node_class = PybulletRagdollNode if job["backend"] == "pybullet" else PymunkRagdollNode
     ragdoll = node_class(node_class.Params(actions=ACTIONS, **job.get("ragdoll", {})), Context(node_id="ragdoll"))
     hmm = ActionHMM(ActionHMM.Params(**job.get("hmm", {})), Context(node_id="labels"))
-    raw, filtered, truth = [], [], []
+    windowed = {
+        "smoothed": ActionHMMWindow(ActionHMMWindow.Params(**job.get("hmm", {})), Context(node_id="smoothed")),
+        "voted": ActionVote(ActionVote.Params(), Context(node_id="voted")),
+    }
+    raw, filtered, truth, actions = [], [], [], []
     spent = 0.0
     for f, message in enumerate(data):
         h = hints.process(f, message["pose2d"])["hints"]
         start = time.perf_counter()
         out = ragdoll.process(f, hints=h, camera=message["camera"])
         spent += time.perf_counter() - start
-        labels = {p.id: p.label for p in message["action"].people}
-        smoothed = {p.id: p.label for p in hmm.process(f, out["action"])["action"].people}
-        for person in out["action"].people:
-            raw.append(person.label)
-            filtered.append(smoothed[person.id])
-            truth.append(labels.get(person.id))
+        out["action"].frame = f
+        actions.append(out["action"])
+        predicted = {p.id: p.label for p in out["action"].people}
+        causal = {p.id: p.label for p in hmm.process(f, out["action"])["action"].people}
+        # Scored per truth person, as `workbench compare` does: a frame left unlabelled is wrong.
+        for person in message["action"].people:
+            raw.append(predicted.get(person.id))
+            filtered.append(causal.get(person.id))
+            truth.append(person.label)
     ragdoll.close()
-    raw_a, filtered_a, truth_a = (np.array(x, dtype=object) for x in (raw, filtered, truth))
-    counts = collections.Counter(raw)
+    # The windowed filters as the executor runs them: each frame's window of labels about it.
+    labelled = {"raw": raw, "filtered": filtered}
+    for key, node in windowed.items():
+        before, after = node.window().before, node.window().after
+        labelled[key] = []
+        for f, message in enumerate(data):
+            decoded = {p.id: p.label for p in node.process(f, actions[max(0, f - before):f + after + 1])["action"].people}
+            labelled[key] += [decoded.get(person.id) for person in message["action"].people]
+    truth_a = np.array(truth, dtype=object)
+    counts = collections.Counter(label for label in raw if label is not None)
     return {
         **{k: v for k, v in job.items() if k != "path"},
-        "raw": float(np.mean(raw_a == truth_a)) if len(raw) else 0.0,
-        "filtered": float(np.mean(filtered_a == truth_a)) if len(raw) else 0.0,
+        **{key: float(np.mean(np.array(labels, dtype=object) == truth_a)) if len(truth) else 0.0
+           for key, labels in labelled.items()},
         "predicted": [counts.get(a, 0) for a in ACTIONS],
+        "unlabelled": raw.count(None),
         "ms_per_frame": spent / max(len(data), 1) * 1e3,
     }
 
@@ -102,10 +121,11 @@ def summarise(results: list[dict], keys: tuple[str, ...]) -> list[dict]:
     out = []
     for _, rows in groups.items():
         row = {k: rows[0].get(k) for k in keys}
-        for metric in ("raw", "filtered"):
+        for metric in ("raw", "filtered", "smoothed", "voted"):
             values = [r[metric] for r in rows]
             row[metric] = {"mean": float(np.mean(values)), "min": min(values), "max": max(values)}
         row["predicted"] = dict(zip(ACTIONS, np.sum([r["predicted"] for r in rows], axis=0).tolist(), strict=True))
+        row["unlabelled"] = int(sum(r["unlabelled"] for r in rows))
         row["ms_per_frame"] = float(np.mean([r["ms_per_frame"] for r in rows]))
         out.append(row)
     return out

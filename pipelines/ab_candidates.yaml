@@ -9,5 +9,5 @@ variants:
     nodes:
       - id: candidates
         plugin: candidates.uniform
-        in: {image: source.image, faces: face.faces}
+        in: {image: source.image, faces: face.faces, blobs: skin.blobs}
         params: {step: 8}

@@ -14,6 +14,7 @@ nodes:
   - id: motion
     plugin: features.motion_energy
     in: {image: source.image}
+  # A still camera's background: on a moving camera, drop `foreground` from pose's inputs.
   - id: foreground
     plugin: features.foreground
     in: {image: source.image}

@@ -6,5 +6,5 @@ extends: upper_body_multiframe.yaml
 nodes:
   - id: candidates
     plugin: candidates.uniform
-    in: {image: source.image, faces: face.faces}
+    in: {image: source.image, faces: face.faces, blobs: skin.blobs}
     params: {step: 8}

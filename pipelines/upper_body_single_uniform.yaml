@@ -4,5 +4,5 @@ extends: upper_body_single.yaml
 nodes:
   - id: candidates
     plugin: candidates.uniform
-    in: {image: source.image, faces: face.faces}
+    in: {image: source.image, faces: face.faces, blobs: skin.blobs}
     params: {step: 8}

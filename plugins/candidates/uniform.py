@@ -15,7 +15,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from plugins.candidates.detected import CANDIDATE_JOINTS, SIDES, chosen_view, joint_candidates
 from plugins.candidates.girdle import Girdle, face_girdle
 from plugins.messages import Candidates, Frame, ViewLabel
-from plugins.messages.features import Faces
+from plugins.messages.candidates import HAND_SCORE
+from plugins.messages.features import Faces, SkinBlob, SkinBlobs
 from workbench import Input, Kind, Node, Output
 
 
@@ -42,6 +43,20 @@ def grid_points(box: tuple[int, int, int, int], step: int) -> np.ndarray:
     return np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float32)
 
 
+def hand_scores(points: np.ndarray, blobs: list[SkinBlob], step: float) -> np.ndarray:
+    """Wrist scores of grid points: :data:`HAND_SCORE` + the blob's skin likelihood for a point
+    within half a grid step (per axis) of a skin blob's box — so every blob has at least one — and
+    :data:`HAND_SCORE` (not a hand) for the rest."""
+    scores = np.full(len(points), HAND_SCORE, np.float32)
+    for blob in blobs:
+        x, y, w, h = blob.box
+        gap_x = np.maximum(np.maximum(x - points[:, 0], points[:, 0] - (x + w)), 0.0)
+        gap_y = np.maximum(np.maximum(y - points[:, 1], points[:, 1] - (y + h)), 0.0)
+        near = (gap_x <= step / 2) & (gap_y <= step / 2)
+        scores[near] = np.maximum(scores[near], HAND_SCORE + blob.score)
+    return scores
+
+
 class UniformParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     step: int = Field(8, ge=1, description="grid spacing, pixels")
@@ -59,13 +74,19 @@ class UniformCandidates(Node):
         "image": Input(Frame, doc="only its size is used"),
         "faces": Input(Faces),
         "view": Input(ViewLabel, required=False, doc="overrides the view the face implies"),
+        "blobs": Input(SkinBlobs, required=False, doc="skin blobs: grid points on one are hands"),
     }
     outputs = {"candidates": Output(Candidates)}
     Params: ClassVar[type[BaseModel]] = UniformParams
     doc = "Uniformly sampled candidate states (paper 000, §4.1.2, the alternative it leaves open)."
 
     def process(
-        self, frame: int, image: Frame, faces: Faces, view: ViewLabel | None = None
+        self,
+        frame: int,
+        image: Frame,
+        faces: Faces,
+        view: ViewLabel | None = None,
+        blobs: SkinBlobs | None = None,
     ) -> dict[str, Candidates]:
         p = self.params
         height, width = image.image.shape[:2]
@@ -82,6 +103,10 @@ class UniformCandidates(Node):
                 joints[f"shoulder_{side}"] = joint_candidates(np.zeros((0, 2)), np.zeros(0))
         points = grid_points(box, p.step)
         grid = joint_candidates(points, np.ones(len(points)))
+        if blobs is not None:
+            hands = joint_candidates(points, hand_scores(points, blobs.blobs, p.step))
+            for side in SIDES:
+                joints[f"wrist_{side}"] = hands
         for name in CANDIDATE_JOINTS:
             joints.setdefault(name, grid)
         return {"candidates": Candidates(strategy="uniform", joints=joints)}

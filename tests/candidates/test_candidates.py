@@ -12,6 +12,7 @@ from plugins.candidates.girdle import girdle_hypotheses, shoulder_girdle
 from plugins.candidates.refine import refine_shoulder
 from plugins.candidates.uniform import UniformCandidates, grid_points
 from plugins.messages import Frame, Mask
+from plugins.messages.candidates import HAND_SCORE
 from plugins.messages.features import Face, Faces, SkinBlob, SkinBlobs
 from workbench import Context
 
@@ -86,6 +87,22 @@ def test_uniform_grid_step_and_interchangeable_type():
     out = node.process(0, image=Frame(image=np.zeros((240, 320, 3), np.uint8)), faces=Faces(faces=[Face(x=150, y=40, w=20, h=20)]))["candidates"]
     assert out.strategy == "uniform" and len(out.joints["elbow_l"].points) == 40 * 30
     assert len(out.joints["shoulder_l"].points) == 1
+
+
+def test_uniform_wrists_on_a_skin_blob_are_hands_and_every_blob_gets_one():
+    node = UniformCandidates(UniformCandidates.Params(roi="frame", step=8), Context(node_id="u"))
+    # A hand smaller than the grid step, between grid points: the nearest ones still mark it.
+    hand = SkinBlob(x=101.5, y=61.5, area=9.0, box=(100.0, 60.0, 3.0, 3.0),
+                    ends=((101.5, 60.0), (101.5, 63.0)), score=0.7)
+    out = node.process(0, image=Frame(image=np.zeros((240, 320, 3), np.uint8)),
+                       faces=Faces(faces=[Face(x=150, y=40, w=20, h=20)]),
+                       blobs=SkinBlobs(blobs=[hand]))["candidates"]
+    wrist = out.joints["wrist_l"]
+    hands = wrist.points[wrist.scores > HAND_SCORE]
+    assert len(hands) >= 1 and np.all(np.abs(hands - [101.5, 61.5]).max(axis=1) <= 4 + 1.5)
+    np.testing.assert_allclose(wrist.scores[wrist.scores > HAND_SCORE], HAND_SCORE + 0.7)
+    assert np.all(out.joints["elbow_l"].scores == 1.0)  # only wrists are hands
+    np.testing.assert_array_equal(wrist.points, out.joints["elbow_l"].points)
 
 
 def test_refine_moves_the_shoulder_onto_the_moving_upper_arm():
