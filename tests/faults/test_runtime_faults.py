@@ -102,6 +102,9 @@ def test_ctrl_c_finishes_the_recording_cleanly(example_plugin, tmp_path: Path) -
     process = subprocess.Popen(
         [sys.executable, "-m", "workbench.cli", "run", str(path), "--record", str(out), "--progress-every", "10"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=example_plugin,
+        # A shell's background job (`make test &`) ignores SIGINT, and Python keeps an inherited
+        # "ignore" instead of turning SIGINT into KeyboardInterrupt: give the run a terminal's default.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     assert process.stderr is not None
     while not re.match(r"frame (\d+)", process.stderr.readline()):
