@@ -170,3 +170,19 @@ def test_skin_blob_wrists_and_girdle_scores_reach_the_model():
     assert not observation.hands["wrist_r"].any()  # uniform candidates score 1: none is a hand
     np.testing.assert_array_equal(observation.shoulders["r"][0], SHOULDERS["r"])
     np.testing.assert_allclose(observation.shoulder_scores["r"], [1.0, 0.4])
+
+
+def test_arms_held_still_are_found_from_the_foreground(prior_file):
+    params = SingleFrameInference.Params(priors={"front": prior_file}, views=["front"])
+    node = SingleFrameInference(params, Context(node_id="infer"))
+    rng = np.random.default_rng(11)
+    found = {"with": 0, "without": 0}
+    for _ in range(6):
+        pose = random_pose(rng)
+        candidates, silhouette = messages(pose)
+        still = Mask(frame=0, mask=np.zeros_like(silhouette.mask))  # nothing moved
+        for key, foreground in (("with", silhouette), ("without", None)):
+            joints = node.process(0, candidates=candidates, energy=still, foreground=foreground)["pose2d"].people[0].joints
+            errors = [np.hypot(joints[j].x - pose[j][0], joints[j].y - pose[j][1]) for j in ARMS]
+            found[key] += max(errors) < 0.5 * UPPER
+    assert found["with"] >= 3 and found["without"] <= 1  # measured: 4 and 0 of 6
