@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 from typing import Literal
 
@@ -54,13 +55,8 @@ class ArmInferenceParams(BaseModel):
     inference: Literal["marginal", "map"] = "marginal"
 
     def evidence(self) -> EvidenceParams:
-        return EvidenceParams(
-            limb_width=self.limb_width, max_upper_arm=self.max_upper_arm,
-            max_lower_arm=self.max_lower_arm, logistic_scale=self.logistic_scale,
-            logistic_offset=self.logistic_offset, wrist_skin=self.wrist_skin,
-            wrist_separation=self.wrist_separation, foreground_weight=self.foreground_weight,
-            foreground_scale=self.foreground_scale,
-        )
+        """The model's evidence settings: the params of the same names."""
+        return EvidenceParams(**{f.name: getattr(self, f.name) for f in fields(EvidenceParams)})
 
 
 class MultiFrameParams(ArmInferenceParams):
