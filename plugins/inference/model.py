@@ -57,7 +57,9 @@ class EvidenceParams:
     a girdle estimate that is too narrow while skipping most candidate pairs.
 
     ``logistic_scale`` and ``logistic_offset`` are Eq. (5)'s ``C`` and offset, as motion-pixel
-    counts divided by the squared unit, so that the same values hold at any image scale.
+    counts divided by the squared unit, so that the same values hold at any image scale; the
+    defaults are their maximum-likelihood fit on the front training clips (``workbench train
+    priors --calibrate``, recorded in the shipped ``front.npz``).
 
     The wrists' own evidence is the paper's hand detector: ``wrist_skin`` is the log-odds of a
     wrist candidate that is a skin blob (a hand) over one found by motion alone, and
@@ -73,7 +75,7 @@ class EvidenceParams:
     limb_width: float = 0.25
     max_upper_arm: float = 1.2
     max_lower_arm: float = 1.2
-    logistic_scale: float = 0.05
+    logistic_scale: float = 0.0197
     logistic_offset: float = 0.1
     wrist_skin: float = 10.0
     wrist_separation: float = 3.0

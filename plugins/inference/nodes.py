@@ -35,22 +35,36 @@ class ArmInferenceParams(BaseModel):
         description="view → prior table file (.npz); views not named use the shipped tables",
     )
     views: list[Literal["front", "left", "right"]] = Field(default_factory=lambda: list(VIEWS))
-    limb_width: float = Field(0.25, gt=0, description="cardboard limb width, shoulder widths")
-    max_upper_arm: float = Field(1.2, gt=0, description="longest upper arm, shoulder widths")
-    max_lower_arm: float = Field(1.2, gt=0, description="longest lower arm, shoulder widths")
-    logistic_scale: float = Field(0.0197, gt=0, description="Eq. 5's C, motion pixels / unit²")
-    logistic_offset: float = Field(0.1, description="Eq. 5's offset, motion pixels / unit²")
+    limb_width: float = Field(
+        EvidenceParams.limb_width, gt=0, description="cardboard limb width, shoulder widths"
+    )
+    max_upper_arm: float = Field(
+        EvidenceParams.max_upper_arm, gt=0, description="longest upper arm, shoulder widths"
+    )
+    max_lower_arm: float = Field(
+        EvidenceParams.max_lower_arm, gt=0, description="longest lower arm, shoulder widths"
+    )
+    logistic_scale: float = Field(
+        EvidenceParams.logistic_scale, gt=0, description="Eq. 5's C, motion pixels / unit²"
+    )
+    logistic_offset: float = Field(
+        EvidenceParams.logistic_offset, description="Eq. 5's offset, motion pixels / unit²"
+    )
     wrist_skin: float = Field(
-        10.0, ge=0, description="log-odds of a skin-blob wrist candidate over a motion-found one"
+        EvidenceParams.wrist_skin, ge=0,
+        description="log-odds of a skin-blob wrist candidate over a motion-found one",
     )
     wrist_separation: float = Field(
-        3.0, ge=0, description="log penalty of two wrists within a hand's span of each other"
+        EvidenceParams.wrist_separation, ge=0,
+        description="log penalty of two wrists within a hand's span of each other",
     )
     foreground_weight: float = Field(
-        1.0, ge=0, description="weight of the foreground's limb evidence, when that input is given"
+        EvidenceParams.foreground_weight, ge=0,
+        description="weight of the foreground's limb evidence, when that input is given",
     )
     foreground_scale: float = Field(
-        0.02, gt=0, description="logistic scale of the foreground's band contrast, pixels / unit²"
+        EvidenceParams.foreground_scale, gt=0,
+        description="logistic scale of the foreground's band contrast, pixels / unit²",
     )
     inference: Literal["marginal", "map"] = "marginal"
 
