@@ -87,13 +87,16 @@ class ActionVote(Node):
     outputs = {
         "action": Output(Action, doc="voted labels; score = the winner's share of the votes")
     }
-    doc = "Majority label per person id in a sliding window (centred, or trailing for online use)."
+    doc = (
+        "Majority label per person id in a sliding window (centred, or trailing for online use), "
+        "each label voting with its score."
+    )
 
     class Params(BaseModel):
         model_config = ConfigDict(extra="forbid")
         size: int = Field(15, ge=1, description="Window length in frames.")
         align: Literal["centre", "trailing"] = "centre"
-        weight_by_score: bool = Field(False, description="Weigh each frame's vote by its score.")
+        weight_by_score: bool = Field(True, description="Weigh each frame's vote by its score (its confidence).")
 
     def window(self) -> Window:
         return Window(self.params.size, self.params.align)

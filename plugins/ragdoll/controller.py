@@ -4,10 +4,13 @@ simulate, describe the pose, query the database for the next prediction and the 
 
 from __future__ import annotations
 
+import copy
 from collections import deque
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.special import ndtr
 
 from plugins.ragdoll.backend import Ragdoll
 from plugins.ragdoll.body import BODY_INDEX, CENTRE_WEIGHTS, JOINT_INDEX, body_centres, stature
@@ -34,6 +37,7 @@ class ControlSettings:
     """Gains are accelerations per metre of error (1/s²), so the response is mass-independent."""
 
     steps: int = 6  # sub-steps per frame: 8 gave the same accuracy (notes/paper001.md, round 4)
+    settle: int = 5  # passes of a person's first frame, time frozen, before the track starts
     ray_gain: float = 900.0
     prediction_gain: float = 300.0
     ray_sigma: float = 0.35
@@ -46,6 +50,49 @@ class ControlSettings:
     max_turn_deg: float = 5.0  # most that turn per frame
     sight_scale: float = 0.07  # angular stature (rad) at which depth travel counts half (seen_speed)
     track: TrackSettings = field(default_factory=TrackSettings)  # where the ragdoll is (rigid_track)
+
+
+def speed_and_spread(
+    speed_of: Callable[[np.ndarray], float], velocity: np.ndarray, covariance: np.ndarray
+) -> tuple[float, float]:
+    """``speed_of(velocity)`` and its std for a velocity of ``covariance`` (3, 3), linearised.
+
+    The gradient is taken by forward differences, so the speed's definition (``speed_of``, a norm
+    of a linear map of the velocity) lives in one place.
+
+    Examples
+    --------
+    >>> norm = lambda v: float(np.linalg.norm(v))
+    >>> speed, spread = speed_and_spread(norm, np.array([3.0, 4.0, 0.0]), np.diag([1.0, 4.0, 9.0]))
+    >>> round(speed, 3), round(spread, 3)
+    (5.0, 1.709)
+    """
+    step = 1e-6
+    speed = speed_of(velocity)
+    gradient = np.array([speed_of(velocity + step * axis) - speed for axis in np.eye(3)]) / step
+    return speed, float(np.sqrt(max(gradient @ covariance @ gradient, 0.0)))
+
+
+SPEED_EDGES = np.linspace(0.0, 3.0, 13)
+"""Edges of the speed cells (statures/s) a label's confidence is summed over; the last runs on."""
+
+
+def speed_cells(speed: float, spread: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each speed cell's middle (13,) and the probability ``N(speed, spread²)`` gives it (13,).
+
+    A speed is a norm, so the Gaussian folds at zero: ``P(|S| < a) = Φ((a − μ)/σ) − Φ((−a − μ)/σ)``.
+
+    Examples
+    --------
+    >>> middles, shares = speed_cells(1.0, 0.2)
+    >>> round(float(shares.sum()), 6), float(middles[np.argmax(shares)])
+    (1.0, 0.875)
+    """
+    sigma = max(spread, 1e-9)
+    below = ndtr((SPEED_EDGES - speed) / sigma) - ndtr((-SPEED_EDGES - speed) / sigma)
+    shares = np.diff(np.append(below, 1.0))
+    middles = SPEED_EDGES + 0.5 * (SPEED_EDGES[1] - SPEED_EDGES[0])
+    return middles, shares
 
 
 def _slot_matrices(masses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -148,6 +195,25 @@ class PersonRagdoll:
     def step(self, directions: np.ndarray, names: list[str], reliability: np.ndarray) -> Match | None:
         """Run one frame with the rays (R, 3 unit, camera frame) of this person's hints; the
         frame's match, or None when no ray was usable."""
+        if self.track.updates == 0:
+            # A ragdoll starts in the rest pose, and the rays' depth of a rest-pose ragdoll is a
+            # standing person's (a frontal runner's first frames read up to 22% too far): while
+            # the pose settles, that depth moves with the pose, not with the person, and the
+            # track's velocity learns the settling. So on a person's first frame the ragdoll
+            # first takes the rays' pose, time frozen: each pass is the frame's pull from the
+            # track's start, which stays unspent. A pass without rays would only coast: stop.
+            for _ in range(self.settings.settle):
+                if not self._pull(directions, names, reliability, copy.deepcopy(self.track)):
+                    break
+        if not self._pull(directions, names, reliability, self.track):
+            # No ray (no hint, or only ones of no reliability: a tracker coasting its box) is no
+            # evidence of the action: the ragdoll coasts on its track and prediction, and claims
+            # no label, as it would for a frame the person is missing from.
+            return None
+        return self._predict()
+
+    def _pull(self, directions: np.ndarray, names: list[str], reliability: np.ndarray, track: RigidTrack) -> int:
+        """One frame's ray and point forces, with ``track`` placing the ragdoll; the rays used."""
         s = self.settings
         centres, joints = self.ragdoll.state()
         chosen_slots, chosen_dirs, chosen_reliability = self._choose(
@@ -167,9 +233,9 @@ class PersonRagdoll:
         # out of pose to reach rays it is too small for. The track keeps its own position: the
         # hips the simulation moved within the frame would count the ragdoll's momentum twice.
         hips = hip_centre(joints)
-        self.track.predict()
-        self.track.update(slot_c @ centres + slot_j @ joints - hips, chosen_dirs, chosen_reliability)
-        shift = self.track.position - hips
+        track.predict()
+        track.update(slot_c @ centres + slot_j @ joints - hips, chosen_dirs, chosen_reliability)
+        shift = track.position - hips
         self.ragdoll.translate(shift)
         if len(chosen_slots):
             self._face_travel(hips + shift, joints)
@@ -197,12 +263,7 @@ class PersonRagdoll:
             return total
 
         self.ragdoll.simulate(forces, s.steps)
-        if len(chosen_slots) == 0:
-            # No ray (no hint, or only ones of no reliability: a tracker coasting its box) is no
-            # evidence of the action: the ragdoll coasts on its track and prediction, and claims
-            # no label, as it would for a frame the person is missing from.
-            return None
-        return self._predict()
+        return len(chosen_slots)
 
     def _face_travel(self, hips: np.ndarray, joints: np.ndarray) -> None:
         """Turn the ragdoll toward where its hips travel, once they move faster than a stroll.
@@ -253,15 +314,27 @@ class PersonRagdoll:
         # unknown, not zero (which would read as standing still), so it is matched on the pose
         # alone for the prediction; but that pose is the rest pose the ragdoll was started in, so
         # its label would be `stand` by construction, not by evidence, and none is claimed.
-        speeds = None
-        if self.track.updates > 1:
-            speed = seen_speed(
-                self.track.position, self.track.velocity, self.ragdoll.height, self.up, self.settings.sight_scale
-            )
-            speeds = np.array([speed])
-        self.match = self.database.query(query, k=self.settings.neighbours, speeds=speeds)[0]
+        if self.track.updates < 2:
+            self.match = self.database.query(query, k=self.settings.neighbours)[0]
+            self.prediction = self.database.next_poses[self.match.index]
+            return None
+        track, s = self.track, self.settings
+
+        def speed_of(velocity: np.ndarray) -> float:
+            return seen_speed(track.position, velocity, self.ragdoll.height, self.up, s.sight_scale)
+
+        speed, spread = speed_and_spread(speed_of, track.velocity, track.covariance[3:, 3:])
+        speeds, shares = speed_cells(speed, spread)
+        matches = self.database.query(
+            np.repeat(query[None], 1 + len(speeds), axis=0), k=s.neighbours, speeds=np.concatenate([[speed], speeds])
+        )
+        # The label is the best-guess speed's; its score, the share of the speed's spread that
+        # keeps it: a still-unsure speed (a frontal runner's first frames) gives a label the
+        # filters may outvote with the sure ones after it.
+        agree = float(shares @ np.array([m.label == matches[0].label for m in matches[1:]]))
+        self.match = replace(matches[0], score=matches[0].score * agree)
         self.prediction = self.database.next_poses[self.match.index]
-        return self.match if speeds is not None else None
+        return self.match
 
     @property
     def centre(self) -> np.ndarray:

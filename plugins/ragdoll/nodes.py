@@ -36,6 +36,10 @@ class RagdollParams(BaseModel):
     height: float = Field(1.75, gt=0, description="stature of every ragdoll, metres")
     fps: float = Field(30.0, gt=0, description="video frame rate; the database is resampled to it")
     steps: int = Field(6, ge=1, description="simulation sub-steps per frame (together they span the frame)")
+    settle: int = Field(
+        5, ge=0,
+        description="passes of a person's first frame, time frozen, in which the ragdoll takes the rays' pose",
+    )
     ray_gain: float = Field(900.0, ge=0, description="ray force per metre and kilogram (1/s²)")
     prediction_gain: float = Field(300.0, ge=0, description="point force toward the prediction (1/s²)")
     ray_sigma: float = Field(0.35, gt=0, description="ray-to-body distance scale, in statures")
@@ -47,7 +51,7 @@ class RagdollParams(BaseModel):
     track_accel: float = Field(
         1.0, ge=0, description="std of a person's white acceleration (m/s² per √Hz) in the position track"
     )
-    track_speed: float = Field(6.0, ge=0, description="std of a person's velocity at first sight, m/s")
+    track_speed: float = Field(9.0, ge=0, description="std of a person's velocity at first sight, m/s (up to a sprint)")
     depth_share: float = Field(
         0.15, gt=0, description="std of the first position (from the box height) as a share of its distance"
     )
@@ -102,7 +106,7 @@ class _RagdollNode(Node):
         super().__init__(params, context)
         p: Any = params
         self.settings = ControlSettings(
-            steps=p.steps, ray_gain=p.ray_gain, prediction_gain=p.prediction_gain,
+            steps=p.steps, settle=p.settle, ray_gain=p.ray_gain, prediction_gain=p.prediction_gain,
             ray_sigma=p.ray_sigma, min_score=p.min_score, swap_sides=p.swap_sides,
             neighbours=p.neighbours, fps=p.fps,
             travel_speed=p.travel_speed, max_turn_deg=p.max_turn_deg, sight_scale=p.sight_scale,

@@ -31,8 +31,10 @@ class TrackSettings:
 
     accel: float = 1.0
     """Std of the white acceleration (m/s² per √Hz): how fast a person changes their velocity."""
-    speed: float = 6.0
-    """Std of the velocity at first sight (m/s): unknown, up to a sprint."""
+    speed: float = 9.0
+    """Std of the velocity at first sight (m/s): unknown, up to a sprint. The prior's mean is
+    rest, so a tighter one holds a far runner's first frames' speed at a walk; a looser one lets
+    noise in the depth of far pedestrians read as running (notes/paper001.md, round 6: 6, 9, 12)."""
     depth_share: float = 0.15
     """Std of the first position, as a share of its distance (the box-height depth's error)."""
     angle: float = 0.005

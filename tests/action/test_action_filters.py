@@ -140,6 +140,21 @@ def test_vote_node_filters_per_person_in_its_window():
     assert all(message.people[0].id == 7 for message in out)
 
 
+def test_vote_node_outvotes_unsure_labels_with_sure_ones():
+    # A ragdoll's first frames of a far runner read `walk` while its speed is unsure (low score);
+    # by default the vote weighs each label by its score, so the sure `run` after them wins.
+    node = ActionVote(ActionVote.Params(), Context(node_id="vote"))
+    stream = [
+        Action(frame=t, people=[PersonAction(id=0, label=label, score=score)])
+        for t, (label, score) in enumerate([("walk", 0.2)] * 5 + [("run", 0.9)] * 10)
+    ]
+    after = node.window().after
+    labels = [node.process(t, action=stream[: t + after + 1])["action"].people[0].label for t in range(5)]
+    assert labels == ["run"] * 5
+    unweighted = ActionVote(ActionVote.Params(weight_by_score=False), Context(node_id="vote"))
+    assert unweighted.process(1, action=stream[:9])["action"].people[0].label == "walk"
+
+
 def test_hmm_nodes_keep_people_apart_and_learn_new_labels():
     online = ActionHMM(ActionHMM.Params(labels=["walk"]), Context(node_id="hmm"))
     a = actions(["walk"] * 10 + ["run"] + ["walk"] * 5, person_id=0)

@@ -41,3 +41,50 @@ def test_two_people_get_two_ragdolls_with_their_own_labels_and_unseen_ones_go(tm
             assert list(node.people) == [1]
         finally:
             node.close()
+
+
+def _first_frame_misfit(node_type: type, settle: int, cache_dir: str) -> float:
+    """RMS pixels between a runner's hints and the ragdoll's joints after its first frame (centred)."""
+    from plugins.mocap import load_clip
+
+    run = load_clip("run").resample(30.0).joint_positions()
+    camera = assumed_camera(640, 480)
+    node = node_type(node_type.Params(cache_dir=cache_dir, actions=["stand", "walk", "run"], settle=settle),
+                     Context(node_id="ragdoll"))
+    try:
+        hints = _hints(3, run, [0])
+        person = node.process(0, hints=hints)["pose3d"].people[0]
+    finally:
+        node.close()
+    seen = camera.project(np.array([[j.x, j.y, j.z] for j in person.joints.values()]))
+    shown = {part.name: (part.x, part.y) for part in hints.people[0].parts}
+    error = np.array([xy - shown[name] for name, xy in zip(person.joints, seen, strict=True)])
+    error -= error.mean(axis=0)
+    return float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
+
+
+def test_a_ragdoll_takes_the_persons_pose_on_its_first_frame(tmp_path):
+    # The rest pose is a standing person's; settling passes on the first frame (time frozen)
+    # bring it to the runner's before the track starts. Measured: pybullet 25.6 → 22.2 px,
+    # pymunk 19.5 → 9.7 px.
+    for node_type in (PybulletRagdollNode, PymunkRagdollNode):
+        settled = _first_frame_misfit(node_type, 5, str(tmp_path))
+        assert settled < 0.9 * _first_frame_misfit(node_type, 0, str(tmp_path))
+
+
+def test_a_labels_confidence_is_the_share_of_its_speeds_spread():
+    from scipy.stats import norm
+
+    from plugins.ragdoll.controller import SPEED_EDGES, speed_and_spread, speed_cells
+
+    sure = speed_cells(2.1, 0.01)[1]
+    assert sure.max() > 0.99
+    # An unsure speed spreads over the cells; folded at rest, the first cell holds both tails.
+    unsure = speed_cells(0.0, 1.0)[1]
+    np.testing.assert_allclose(unsure[0], 2 * norm.cdf(SPEED_EDGES[1]) - 1)
+    np.testing.assert_allclose(unsure.sum(), 1.0)
+    assert unsure.max() < 0.25
+    # The speed's spread is the velocity's along the travel; across it, nothing (to first order).
+    speed, spread = speed_and_spread(lambda v: float(np.linalg.norm(v[:2])), np.array([2.0, 0.0, 0.0]),
+                                     np.diag([0.25, 9.0, 9.0]))
+    assert speed == 2.0 and abs(spread - 0.5) < 1e-4

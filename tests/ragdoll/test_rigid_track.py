@@ -68,3 +68,19 @@ def test_a_frame_without_rays_only_coasts():
     track.update(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
     np.testing.assert_allclose(track.position, [0.1, 0.0, 5.0])
     assert np.trace(track.covariance) > before and track.updates == 0
+
+
+def test_a_new_tracks_speed_is_not_held_at_rest():
+    # The velocity prior's mean is rest; with a std up to a sprint, five frames of a far runner
+    # (11 m, 2 px at f = 283 px) already carry the speed, on average over the rays' noise. With
+    # the earlier 6 m/s the mean was 2.7 m/s: the run read as a walk (notes/paper001.md, round 6).
+    velocity, start = np.array([0.0, 0.0, -3.4]), np.array([0.2, -0.3, 11.0])
+    read = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        track = RigidTrack(start * 1.1, 1 / 30, TrackSettings(angle=0.007))
+        for f in range(6):
+            track.predict()
+            track.update(OFFSETS, _rays(start + velocity * f / 30, rng, 0.007), np.ones(len(OFFSETS)))
+        read.append(track.velocity[2])
+    assert abs(np.mean(read) - velocity[2]) < 0.3
