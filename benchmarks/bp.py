@@ -12,13 +12,20 @@
   per frame), with the largest belief difference from the separate runs.
 - ``single_frame``: the tree-shaped single-frame model (two elbow–wrist chains), our exact tree
   schedule against pgmpy's exact ``BeliefPropagation`` on the same factors: time, ratio,
-  agreement; with detected-size and uniform-grid-size state sets. Model building is untimed for
-  both: pgmpy's model (its factors given as probabilities) and junction tree, rebuilt untimed
-  before every repeat so that each timed ``query`` calibrates from scratch; our network, given
-  its tables as probabilities too (``scaled_pairwise``, like pgmpy's factors: ``speedup``) or as
-  log tables only (``speedup_log_tables``: our run exponentiates them, pgmpy's does not). The
-  three are timed interleaved, repeat by repeat, and compared by their fastest repeat, so that a
-  change of the machine's load hits all of them alike.
+  agreement; with detected-size and uniform-grid-size state sets, and the detected frame with the
+  model's wrist_l–wrist_r edge (one chain of four, ``single_frame_wrists_edge``). Model building
+  is untimed for pgmpy: its model (its factors given as probabilities) and junction tree, rebuilt
+  untimed before every repeat so that each timed ``query`` calibrates from scratch. Ours is timed
+  from a built network, given its tables as probabilities too (``scaled_pairwise``, like pgmpy's
+  factors: ``speedup``) or as log tables only (``speedup_log_tables``: our run exponentiates
+  them, pgmpy's does not), and — since our network lays out its stacked tables when it is built,
+  and the arm model builds one per frame and view — with the network's construction from the log
+  tables inside the timer (``ours_with_construction``, ``speedup_with_construction``; pgmpy's
+  building still untimed), and as the model calls it (``ours_as_model``: construction and the
+  four joints' belief history). pgmpy is timed querying a chain's nodes at once and one by one;
+  ``pgmpy_ms`` is the faster. All are timed interleaved, repeat by repeat in shuffled order, and
+  compared by their fastest repeat, so that a change of the machine's load hits all of them
+  alike.
 - ``rendered_clips``: iterations of the sequential schedule on the 28-node windows of
   ``pipelines/upper_body_multiframe.yaml`` over clips rendered by ``workbench dataset render``
   (front view, 320×240, upper framing), read from the run's recorded ``motion.Beliefs``.
@@ -90,6 +97,16 @@ def single_frame(window: PairwiseMarkovNetwork) -> PairwiseMarkovNetwork:
     return PairwiseMarkovNetwork(window.log_unary[:4], window.edges[:2], window.log_pairwise[:2])
 
 
+def with_wrists_edge(frame: PairwiseMarkovNetwork, rng: np.random.Generator) -> PairwiseMarkovNetwork:
+    """The single frame when two wrist candidates lie within a hand of each other: the model's
+    wrist_l–wrist_r edge (−3 nats for the close pairs, 0 elsewhere) makes it one chain
+    elbow_l–wrist_l–wrist_r–elbow_r, still a tree."""
+    left, right = (rng.uniform(0, 100, (frame.sizes[k], 2)) for k in (2, 3))
+    close = np.linalg.norm(left[:, None] - right[None], axis=2) < 10.0
+    return PairwiseMarkovNetwork(frame.log_unary, [*frame.edges, (2, 3)],
+                                 [*frame.log_pairwise, np.where(close, -3.0, 0.0)])
+
+
 def timed(function, repeats: int, setup=None) -> tuple[float, object]:
     """Median wall time (ms) of ``function(prepared)``, ``prepared = setup()`` made untimed for
     every repeat (so a solver that caches its answer is timed from scratch each time)."""
@@ -104,15 +121,17 @@ def timed(function, repeats: int, setup=None) -> tuple[float, object]:
 
 def timed_interleaved(functions: dict, repeats: int) -> dict[str, dict]:
     """Per label, the fastest and median wall time (ms) of ``function(setup())`` over ``repeats``
-    rounds, one call of every function per round, the first of a round rotating (what runs after
-    another finds the caches as that one left them), and the last result (``functions``:
-    label → (function, setup or None); the setup untimed)."""
+    rounds, one call of every function per round in a shuffled order, and the last result
+    (``functions``: label → (function, setup or None); the setup untimed). What runs after
+    another finds the caches as that one left them: shuffled, every function follows every other
+    (a rotation would keep the cyclic order, so that the label after pgmpy always ran behind
+    pgmpy's junction-tree building and query)."""
     times: dict[str, list[float]] = {label: [] for label in functions}
     results: dict[str, object] = {}
     labels = list(functions)
-    for round_ in range(repeats):
-        first = round_ % len(labels)
-        for label in labels[first:] + labels[:first]:
+    order = np.random.default_rng(0)
+    for _ in range(repeats):
+        for label in order.permutation(labels).tolist():
             function, setup = functions[label]
             prepared = setup() if setup is not None else None
             start = time.perf_counter()
@@ -123,21 +142,22 @@ def timed_interleaved(functions: dict, repeats: int) -> dict[str, dict]:
 
 
 def pgmpy_chains(network: PairwiseMarkovNetwork) -> list:
-    """The forest as pgmpy models, one per chain: pgmpy's junction tree wants a connected graph."""
+    """The forest as pgmpy models, one per connected chain (pgmpy's junction tree wants a
+    connected graph), each with the nodes it covers."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from pgmpy.factors.discrete import DiscreteFactor
         from pgmpy.models import DiscreteMarkovNetwork
 
     models = []
-    for (i, j), table in zip(network.edges, network.log_pairwise, strict=True):
-        model = DiscreteMarkovNetwork([(f"n{i}", f"n{j}")])
-        model.add_factors(
-            DiscreteFactor([f"n{i}"], [network.sizes[i]], np.exp(network.log_unary[i])),
-            DiscreteFactor([f"n{j}"], [network.sizes[j]], np.exp(network.log_unary[j])),
-            DiscreteFactor([f"n{i}", f"n{j}"], [network.sizes[i], network.sizes[j]], np.exp(table)),
-        )
-        models.append(((i, j), model))
+    for component in network.components:
+        edges = [(e, (i, j)) for e, (i, j) in enumerate(network.edges) if i in component]
+        model = DiscreteMarkovNetwork([(f"n{i}", f"n{j}") for _, (i, j) in edges])
+        model.add_factors(*(DiscreteFactor([f"n{i}"], [network.sizes[i]], np.exp(network.log_unary[i]))
+                            for i in component))
+        model.add_factors(*(DiscreteFactor([f"n{i}", f"n{j}"], [network.sizes[i], network.sizes[j]],
+                                           np.exp(network.log_pairwise[e])) for e, (i, j) in edges))
+        models.append((component, model))
     return models
 
 
@@ -145,16 +165,23 @@ def pgmpy_engines(models: list) -> list:
     """pgmpy's ``BeliefPropagation`` per chain, junction trees built (model building, untimed)."""
     from pgmpy.inference import BeliefPropagation
 
-    return [((i, j), BeliefPropagation(model)) for (i, j), model in models]
+    return [(nodes, BeliefPropagation(model)) for nodes, model in models]
 
 
-def pgmpy_marginals(engines: list, n_nodes: int) -> list[np.ndarray]:
+def pgmpy_marginals(engines: list, n_nodes: int, per_node: bool = False) -> list[np.ndarray]:
     """Exact marginals by pgmpy: ``query`` calibrates the junction tree and reads the marginals
-    (the timed part, like our whole two-pass run)."""
+    (the timed part, like our whole two-pass run), of a chain's nodes in one query
+    (``joint=False``) or one query per node (``per_node``): on a chain of four the one query costs
+    three times the four, on a pair the two queries twice the one."""
     marginals: list[np.ndarray] = [np.empty(0)] * n_nodes
-    for (i, j), engine in engines:
-        result = engine.query([f"n{i}", f"n{j}"], joint=False, show_progress=False)
-        marginals[i], marginals[j] = result[f"n{i}"].values, result[f"n{j}"].values
+    for nodes, engine in engines:
+        if per_node:
+            for i in nodes:
+                marginals[i] = engine.query([f"n{i}"], show_progress=False).values
+            continue
+        result = engine.query([f"n{i}" for i in nodes], joint=False, show_progress=False)
+        for i in nodes:
+            marginals[i] = result[f"n{i}"].values
     return marginals
 
 
@@ -263,28 +290,45 @@ def main() -> None:
                                                           runs["as_model"]["result"], strict=True)
             for a, b in zip(alone.beliefs, joint.beliefs, strict=True))),
     }
-    for label, sizes in (("single_frame", DETECTED), ("single_frame_uniform_grid", UNIFORM)):
-        frame = single_frame(arm_window(np.random.default_rng(1), frames=1, sizes=sizes))
+    detected = single_frame(arm_window(np.random.default_rng(1), frames=1, sizes=DETECTED))
+    frames = {
+        "single_frame": detected,
+        "single_frame_wrists_edge": with_wrists_edge(detected, np.random.default_rng(3)),
+        "single_frame_uniform_grid": single_frame(arm_window(np.random.default_rng(1), frames=1,
+                                                             sizes=UNIFORM)),
+    }
+    for label, frame in frames.items():
         as_probabilities = PairwiseMarkovNetwork(frame.log_unary, frame.edges, frame.log_pairwise,
                                                  [scaled_table(t) for t in frame.log_pairwise])
         models = pgmpy_chains(frame)
+        tables = (list(frame.log_unary), list(frame.edges), list(frame.log_pairwise))
         runs = timed_interleaved({
             "ours": (lambda _, f=as_probabilities: belief_propagation(f, schedule="tree"), None),
             "ours_log_tables": (lambda _, f=frame: belief_propagation(f, schedule="tree"), None),
+            "ours_with_construction": (lambda _, t=tables: belief_propagation(
+                PairwiseMarkovNetwork(*t), schedule="tree"), None),
+            "ours_as_model": (lambda _, t=tables: belief_propagation(
+                PairwiseMarkovNetwork(*t), schedule="tree", record=range(4)), None),
             "pgmpy": (lambda engines, f=frame: pgmpy_marginals(engines, f.n_nodes),
                       lambda m=models: pgmpy_engines(m)),
+            "pgmpy_per_node": (lambda engines, f=frame: pgmpy_marginals(engines, f.n_nodes, True),
+                               lambda m=models: pgmpy_engines(m)),
         }, max(args.repeats, 50))
-        pgmpy_ms, reference = runs["pgmpy"]["min_ms"], runs["pgmpy"]["result"]
+        best = min(("pgmpy", "pgmpy_per_node"), key=lambda run: runs[run]["min_ms"])
+        pgmpy_ms, reference = runs[best]["min_ms"], runs[best]["result"]
+        ours = ("ours", "ours_log_tables", "ours_with_construction", "ours_as_model")
         report[label] = {
-            "states": list(frame.sizes),
-            "ours_ms": round(runs["ours"]["min_ms"], 4),
-            "ours_log_tables_ms": round(runs["ours_log_tables"]["min_ms"], 4),
+            "states": list(frame.sizes), "edges": [list(e) for e in frame.edges],
+            **{f"{run}_ms": round(runs[run]["min_ms"], 4) for run in ours},
             "pgmpy_ms": round(pgmpy_ms, 3),
+            "pgmpy_one_query_ms": round(runs["pgmpy"]["min_ms"], 3),
+            "pgmpy_per_node_ms": round(runs["pgmpy_per_node"]["min_ms"], 3),
             "speedup": round(pgmpy_ms / runs["ours"]["min_ms"], 1),
             "speedup_log_tables": round(pgmpy_ms / runs["ours_log_tables"]["min_ms"], 1),
-            "speedup_of_medians": round(runs["pgmpy"]["median_ms"] / runs["ours"]["median_ms"], 1),
+            "speedup_with_construction": round(pgmpy_ms / runs["ours_with_construction"]["min_ms"], 1),
+            "speedup_of_medians": round(runs[best]["median_ms"] / runs["ours"]["median_ms"], 1),
             "max_abs_difference": float(max(
-                np.max(np.abs(a - b)) for run in ("ours", "ours_log_tables")
+                np.max(np.abs(a - b)) for run in ours
                 for a, b in zip(runs[run]["result"].beliefs, reference, strict=True))),
         }
     clips = [c for c in args.clips.split(",") if c]

@@ -2,8 +2,10 @@
 
 A network has nodes with state sets of different sizes ``K_i``, a log evidence vector per node
 (``log P(x_i|s_i)``) and a log compatibility matrix per edge (``log P_ij(s_i, s_j)``, ``K_i × K_j``).
-Messages live in log space and are normalised after every update; each update is one vectorised
-``K_i × K_j`` reduction, so Python loops run over edges and iterations only, never over states.
+Loopy messages live in log space and are normalised after every update; each update is one
+vectorised ``K_i × K_j`` reduction, so Python loops run over edges and iterations only, never over
+states. The exact two-pass run on a forest works in probability space (matrix-vector products),
+all edges at once for a forest of single edges, falling back to log space outside its range.
 
 References
 ----------
@@ -14,11 +16,9 @@ References
 
 from __future__ import annotations
 
-import math
-from collections import deque
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -103,6 +103,7 @@ class PairwiseMarkovNetwork:
     neighbours: tuple[tuple[int, ...], ...] = field(init=False, repr=False)
     sizes: tuple[int, ...] = field(init=False, repr=False)
     components: tuple[tuple[int, ...], ...] = field(init=False, repr=False)
+    pair_layout: _PairLayout | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         unary = tuple(np.asarray(u, dtype=np.float64) for u in self.log_unary)
@@ -138,6 +139,7 @@ class PairwiseMarkovNetwork:
         object.__setattr__(self, "neighbours", tuple(tuple(n) for n in neighbours))
         object.__setattr__(self, "sizes", tuple(len(u) for u in unary))
         object.__setattr__(self, "components", _components(self))
+        object.__setattr__(self, "pair_layout", _pair_layout(unary, edges, pairwise, neighbours))
 
     @property
     def n_nodes(self) -> int:
@@ -211,15 +213,14 @@ def _send(log_table: np.ndarray, log_input: np.ndarray, mode: Mode) -> np.ndarra
 
 
 class _PairMessages(Mapping[tuple[int, int], np.ndarray]):
-    """The messages of :func:`_pair_marginals`, each derived when asked for from the beliefs,
+    """The messages of a forest of single edges, each derived when asked for from the beliefs,
     ``log m_a→b = log b_b − u_b`` (``-inf`` where ``b``'s own evidence forbids the state): exact
-    sum-product on a forest is read through its beliefs, so a run does not pay for messages that
-    few callers look at."""
+    sum-product on such a forest is read through its beliefs, so a run does not pay for messages
+    that few callers look at."""
 
     def __init__(self, unary: Sequence[np.ndarray], beliefs: Sequence[np.ndarray],
-                 edges: Sequence[tuple[int, int]]) -> None:
-        self._unary, self._beliefs = unary, beliefs
-        self._keys = [key for i, j in edges for key in ((i, j), (j, i))]
+                 keys: Sequence[tuple[int, int]]) -> None:
+        self._unary, self._beliefs, self._keys = unary, beliefs, keys
 
     def __getitem__(self, key: tuple[int, int]) -> np.ndarray:
         if key not in self._keys:
@@ -235,110 +236,246 @@ class _PairMessages(Mapping[tuple[int, int], np.ndarray]):
         return len(self._keys)
 
 
-def _joint_margins(
-    log_i: np.ndarray, log_j: np.ndarray, log_table: np.ndarray
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """Row and column sums of an edge's joint ``exp(u_i + A_ij + u_j − max)`` (one shared
-    factor), or ``None`` when it has no finite entry."""
-    # ufunc methods called directly: at these sizes the wrappers of .max()/.sum() cost as much
-    # as the arithmetic.
-    joint = np.add(log_table, log_i[:, None])
-    joint += log_j
-    top = np.maximum.reduce(joint, axis=None)
-    if not -np.inf < top < np.inf:
+class _LogMessages(Mapping[tuple[int, int], np.ndarray]):
+    """Messages kept as probabilities (:func:`_tree_marginals`), their log taken when asked for."""
+
+    def __init__(self, probabilities: Mapping[tuple[int, int], np.ndarray]) -> None:
+        self._probabilities = probabilities
+
+    def __getitem__(self, key: tuple[int, int]) -> np.ndarray:
+        with np.errstate(divide="ignore"):
+            return np.log(self._probabilities[key])
+
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        return iter(self._probabilities)
+
+    def __len__(self) -> int:
+        return len(self._probabilities)
+
+
+_STACKED_PAIRS_UP_TO = 4096
+"""Table entries up to which a forest of single edges is stacked (:class:`_PairLayout`): on the
+detected candidates' ~15 × 80 tables a numpy call costs more than its arithmetic, so one call for
+every edge is the saving; a uniform grid's 400 × 400 tables would be copied for nothing."""
+
+_PADDING, _ONES = np.full(_STACKED_PAIRS_UP_TO, -np.inf), np.ones(_STACKED_PAIRS_UP_TO)
+_PADDING.flags.writeable = _ONES.flags.writeable = False  # sliced into every layout
+
+_SAFE_TOTALS = (1e-200, 1e200)
+"""The normalisers a probability-space run accepts: inside, no entry overflowed and what
+underflowed is below ``1e-108`` of the total; outside, the exact log-space path answers."""
+
+
+class _PairLayout(NamedTuple):
+    """A forest of single edges laid out for :func:`_stacked_pair_marginals`: every edge's log
+    table in one ``E × R × C`` stack (rows: its first node) and its two nodes' evidence in one
+    ``E × (R + C)`` array, padded with ``-inf`` so that a padded state has probability 0. Copies
+    of the network's own arrays, made at construction, no arithmetic: the junction tree, as
+    pgmpy's ``BeliefPropagation`` builds its own before a query."""
+
+    log_tables: np.ndarray
+    evidence: np.ndarray
+    row_evidence: np.ndarray  # E × R × 1 view of ``evidence``
+    column_evidence: np.ndarray  # E × 1 × C view
+    row_ones: np.ndarray  # R
+    column_ones: np.ndarray  # C
+    total_ones: np.ndarray  # R × 1: an edge's total as an E × 1 column
+    slots: tuple[tuple[int, int, int], ...]  # per node: (edge, first, end) in evidence; lone: empty
+    lone: tuple[int, ...]
+    message_keys: tuple[tuple[int, int], ...]
+
+
+def _pair_layout(
+    unary: Sequence[np.ndarray], edges: Sequence[tuple[int, int]], pairwise: Sequence[np.ndarray],
+    neighbours: Sequence[Sequence[int]],
+) -> _PairLayout | None:
+    """The :class:`_PairLayout` of a network whose components are single edges and lone nodes
+    (no node has two neighbours), with tables of at most :data:`_STACKED_PAIRS_UP_TO` entries;
+    ``None`` for any other."""
+    if not edges or max(map(len, neighbours)) > 1:
         return None
-    joint -= top
-    np.exp(joint, out=joint)
-    return np.add.reduce(joint, axis=1), np.add.reduce(joint, axis=0)
-
-
-def _pair_products(
-    log_i: np.ndarray, log_j: np.ndarray, table: ScaledTable
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """The same margins from a table given as probabilities (:class:`ScaledTable`), by two
-    matrix-vector products: with ``w = exp(u_i + r − max)`` and ``x = exp(u_j − max)`` the rows
-    are ``w ⊙ (F x)`` and the columns ``x ⊙ (w F)`` — no exp of the ``K_i × K_j`` table. ``None``
-    (take the joint) when the total is near underflow (below ``1e-200``), where the two separate
-    shifts could lose states the joint's single shift keeps."""
-    lead = log_i + table.forward_shift
-    top_i, top_j = np.maximum.reduce(lead), np.maximum.reduce(log_j)
-    if not (-np.inf < top_i < np.inf and -np.inf < top_j < np.inf):
+    shapes = [t.shape for t in pairwise]
+    rows, columns = max(r for r, _ in shapes), max(c for _, c in shapes)
+    if rows * columns > _STACKED_PAIRS_UP_TO:
         return None
-    w = np.exp(lead - top_i)
-    x = np.exp(log_j - top_j)
-    forward = table.forward
-    row = w * (forward @ x.astype(forward.dtype, copy=False))
-    if not np.add.reduce(row) > 1e-200:
+    if shapes.count((rows, columns)) == len(shapes):
+        tables = np.stack(pairwise)
+    else:
+        tables = np.full((len(edges), rows, columns), -np.inf)
+        for e, (table, (k_i, k_j)) in enumerate(zip(pairwise, shapes, strict=True)):
+            tables[e, :k_i, :k_j] = table
+    pieces: list[np.ndarray] = []
+    slots = [(0, 0, 0)] * len(unary)
+    keys: list[tuple[int, int]] = []
+    for e, ((i, j), (k_i, k_j)) in enumerate(zip(edges, shapes, strict=True)):
+        pieces += (unary[i], _PADDING[: rows - k_i], unary[j], _PADDING[: columns - k_j])
+        slots[i], slots[j] = (e, 0, k_i), (e, rows, rows + k_j)
+        keys += ((i, j), (j, i))
+    evidence = np.concatenate(pieces).reshape(len(edges), rows + columns)
+    lone = tuple(i for i, n in enumerate(neighbours) if not n)
+    return _PairLayout(
+        tables, evidence, evidence[:, :rows, None], evidence[:, None, rows:], _ONES[:rows],
+        _ONES[:columns], _ONES[:rows, None], tuple(slots), lone, tuple(keys),
+    )
+
+
+def _stacked_pair_marginals(
+    layout: _PairLayout, record: Sequence[int]
+) -> tuple[list[np.ndarray], dict[int, np.ndarray]] | None:
+    """Exact sum-product on a forest of single edges (the single-frame arm model without its
+    wrists' edge: two elbow–wrist pairs), every edge at once.
+
+    An edge's two-pass beliefs are the margins of its joint ``P(s_i, s_j) ∝ exp(u_i + A_ij + u_j)``
+    (Eq. 14; the messages follow as ``log m_i→j = log b_j − u_j``, :class:`_PairMessages`): one
+    sum, one exp and two matrix-vector products (row and column sums) for the whole stack, the
+    padded states adding 0. Without a max shift: a joint whose normaliser leaves
+    :data:`_SAFE_TOTALS` (an entry beyond ``e^±460``) returns ``None``, for the exact path.
+    Returns the log beliefs (lone nodes: empty) and the recorded nodes' history
+    (:func:`_stacked_history`).
+    """
+    rows = len(layout.row_ones)
+    joint = layout.log_tables + layout.row_evidence
+    joint += layout.column_evidence
+    margins = np.empty(layout.evidence.shape)
+    with np.errstate(over="ignore", divide="ignore"):
+        np.exp(joint, out=joint)
+        np.matmul(joint, layout.column_ones, out=margins[:, :rows])
+        np.matmul(layout.row_ones, joint, out=margins[:, rows:])
+        totals = margins[:, :rows] @ layout.total_ones
+        low, high = _SAFE_TOTALS
+        if not all(low < total < high for (total,) in totals.tolist()):
+            return None
+        margins /= totals
+        log_margins = np.log(margins)
+    beliefs = [log_margins[e, first:end] for e, first, end in layout.slots]
+    return beliefs, _stacked_history(layout, margins, record) if record else {}
+
+
+def _stacked_history(
+    layout: _PairLayout, margins: np.ndarray, record: Sequence[int]
+) -> dict[int, np.ndarray]:
+    """The recorded nodes' beliefs before the pass (their normalised evidence) and after
+    (``margins``, normalised), ``2 × K`` each, for all edges' nodes in one stack."""
+    rows = len(layout.row_ones)
+    sizes = [rows, layout.evidence.shape[1] - rows]
+    starts = [0, rows]
+    top = np.maximum.reduceat(layout.evidence, starts, axis=1)  # finite: the joint had mass
+    prior = np.exp(layout.evidence - np.repeat(top, sizes, axis=1))
+    prior /= np.repeat(np.add.reduceat(prior, starts, axis=1), sizes, axis=1)
+    both = np.stack([prior, margins], axis=1)
+    return {node: both[e, :, first:end] for node, (e, first, end) in enumerate(layout.slots)
+            if node in record}
+
+
+def _tree_marginals(network: PairwiseMarkovNetwork, record: Sequence[int]) -> tuple[
+    list[np.ndarray], dict[tuple[int, int], np.ndarray], dict[int, np.ndarray]
+] | None:
+    """Exact sum-product on a forest by the two-pass schedule in probability space: Eq. (13) as
+    ``m_i→j = P_ijᵀ (p_i ⊙ Π_{k≠j} m_k→i)`` with ``p_i = exp(u_i − max u_i)`` and
+    ``P_ij = exp(A_ij − max A_ij)`` — a matrix-vector product and a multiply per message, where the
+    log-space path takes a log-sum-exp of the whole table. Both factors peak at 1, so a message is
+    at most ``K`` and unnormalised messages cannot overflow on a small tree; every node's belief
+    total is the same normaliser ``Z`` (up to rounding), and a ``Z`` outside :data:`_SAFE_TOTALS`
+    returns ``None``, for the log-space path. A table given as probabilities
+    (:class:`ScaledTable`, rows shifted by ``r``; double precision) is used as
+    ``exp(A − max r) = d ⊙ F`` with ``d = exp(r − max r)`` applied to the vector, so the table is
+    never exponentiated. Returns the log beliefs, the messages (probabilities, up to a constant
+    factor) and the recorded nodes' beliefs before and after the pass (``2 × K``).
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return _probability_passes(network, record)
+
+
+def _probability_passes(network: PairwiseMarkovNetwork, record: Sequence[int]) -> tuple[
+    list[np.ndarray], dict[tuple[int, int], np.ndarray], dict[int, np.ndarray]
+] | None:
+    order, parent = _tree_parents(network)
+    unary = network.log_unary
+    scaled = network.scaled_pairwise
+    p = [np.exp(u - np.maximum.reduce(u)) for u in unary]
+    # Per directed edge (src, dst): the table, d (or None), and whether src is its row node.
+    oriented: dict[tuple[int, int], tuple[np.ndarray, np.ndarray | None, bool]] = {}
+    for e, ((i, j), table) in enumerate(zip(network.edges, network.log_pairwise, strict=True)):
+        if scaled is not None and scaled[e].forward.dtype == np.float64:
+            shift = scaled[e].forward_shift
+            probabilities, row_factors = scaled[e].forward, np.exp(shift - np.maximum.reduce(shift))
+        else:
+            probabilities, row_factors = np.subtract(table, np.maximum.reduce(table, axis=None)), None
+            np.exp(probabilities, out=probabilities)  # in place: a uniform grid's table is 1.3 MB
+        oriented[(i, j)] = (probabilities, row_factors, True)
+        oriented[(j, i)] = (probabilities, row_factors, False)
+
+    def send(src: int, dst: int, weights: np.ndarray) -> np.ndarray:
+        table, row_factors, forward = oriented[(src, dst)]
+        if forward:
+            return (weights if row_factors is None else weights * row_factors) @ table
+        message = table @ weights
+        return message if row_factors is None else message * row_factors
+
+    messages: dict[tuple[int, int], np.ndarray] = {}
+
+    def gathered(node: int, skip: int) -> np.ndarray:
+        weights = p[node]
+        for other in network.neighbours[node]:
+            if other != skip:
+                weights = weights * messages[(other, node)]
+        return weights
+
+    for node in reversed(order):  # leaves to roots
+        if parent[node] >= 0:
+            messages[(node, parent[node])] = send(node, parent[node], gathered(node, parent[node]))
+    for node in order:  # and back
+        if parent[node] >= 0:
+            messages[(parent[node], node)] = send(parent[node], node, gathered(parent[node], node))
+    beliefs = [gathered(node, -1) for node in range(network.n_nodes)]
+    totals = [float(np.add.reduce(b)) for b in beliefs]
+    low, high = _SAFE_TOTALS
+    if not all(low < total < high for total in totals):
         return None
-    return row, x * (w.astype(forward.dtype, copy=False) @ forward)
+    beliefs = [b / total for b, total in zip(beliefs, totals, strict=True)]
+    history = {i: np.stack([p[i] / np.add.reduce(p[i]), beliefs[i]]) for i in record}
+    return [np.log(b) for b in beliefs], messages, history
 
 
-_PRODUCTS_ABOVE = 4096
-"""Table entries above which a pair's margins are taken by products (:func:`_pair_products`):
-on the detected candidates' ~15 × 80 tables the joint's dozen operations cost less than the
-products' sixteen; on a uniform grid's 400 × 400 the joint's passes over the table dominate."""
-
-
-def _pair_marginals(
+def _exact_sum_product(
     network: PairwiseMarkovNetwork, record: Sequence[int]
 ) -> BeliefPropagationResult | None:
-    """Exact sum-product on a forest of single edges and lone nodes (the single-frame arm model:
-    two elbow–wrist pairs), fused into a dozen array operations per edge, in place where it can.
-
-    For an edge ``(i, j)`` the two-pass schedule's beliefs are the margins of the edge's joint
-    ``P(s_i, s_j) ∝ exp(u_i + A_ij + u_j)``, taken with one max shift: row sums give ``b_i``,
-    column sums ``b_j`` (Eq. 14), and the messages follow as ``log m_i→j = log b_j − u_j``
-    (Eq. 13 up to α, left unscaled; :class:`_PairMessages`). The shift keeps the largest entry at
-    1, so the normaliser is at least 1; entries more than ~745 nats below it underflow to
-    probability 0, which changes no probability by more than ``1e-300``. A network that carries
-    its tables as probabilities (``scaled_pairwise``) skips the joint: two matrix-vector products
-    per edge (:func:`_pair_products`), ~3× faster on a uniform grid's 400 × 400 tables (below
-    :data:`_PRODUCTS_ABOVE` entries the joint's fewer operations win).
-    Returns ``None`` when the joint has no finite entry, for the general path to report.
-    """
+    """The tree schedule's sum-product by the fast paths: stacked pairs, else probability space;
+    ``None`` when neither's range holds."""
     unary = network.log_unary
-    beliefs: list[np.ndarray] = [np.empty(0)] * network.n_nodes
-    scaled = network.scaled_pairwise or (None,) * len(network.edges)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for (i, j), table, probabilities in zip(network.edges, network.log_pairwise, scaled,
-                                                strict=True):
-            margins = None
-            if probabilities is not None and table.size > _PRODUCTS_ABOVE:
-                margins = _pair_products(unary[i], unary[j], probabilities)
-            if margins is None:
-                margins = _joint_margins(unary[i], unary[j], table)
-            if margins is None:
-                return None
-            row, column = margins
-            log_total = math.log(np.add.reduce(row))
-            beliefs[i] = np.log(row)
-            beliefs[i] -= log_total
-            beliefs[j] = np.log(column)
-            beliefs[j] -= log_total
-        for component in network.components:
-            if len(component) == 1:
-                beliefs[component[0]] = _normalise(unary[component[0]])
-    history = {i: np.exp(np.stack([_normalise(unary[i]), beliefs[i]])) for i in record}
-    messages = _PairMessages(unary, beliefs, network.edges)
+    messages: Mapping[tuple[int, int], np.ndarray]
+    layout = network.pair_layout
+    stacked = None if layout is None else _stacked_pair_marginals(layout, record)
+    if stacked is not None and layout is not None:
+        beliefs, history = stacked
+        for node in layout.lone:
+            beliefs[node] = _normalise(unary[node])
+            if node in record:
+                history[node] = np.exp(np.stack([beliefs[node], beliefs[node]]))
+        messages = _PairMessages(unary, beliefs, layout.message_keys)
+    else:
+        solved = _tree_marginals(network, record)
+        if solved is None:
+            return None
+        beliefs, probabilities, history = solved
+        messages = _LogMessages(probabilities)
     return BeliefPropagationResult(beliefs, 1, True, 0.0, messages, history, "sum")
 
 
 def _components(network: PairwiseMarkovNetwork) -> tuple[tuple[int, ...], ...]:
     """Connected components, each in breadth-first order from its lowest-numbered node."""
-    seen = np.zeros(network.n_nodes, dtype=bool)
+    seen = [False] * network.n_nodes
     components = []
     for root in range(network.n_nodes):
         if seen[root]:
             continue
-        order, queue = [], deque([root])
         seen[root] = True
-        while queue:
-            node = queue.popleft()
-            order.append(node)
+        order = [root]
+        for node in order:  # grows while it is read: a breadth-first queue
             for other in network.neighbours[node]:
                 if not seen[other]:
                     seen[other] = True
-                    queue.append(other)
+                    order.append(other)
         components.append(tuple(order))
     return tuple(components)
 
@@ -389,9 +526,10 @@ def belief_propagation(
         nodes in reverse breadth-first order and then forward, so evidence crosses the whole graph
         in one iteration (on a forest the first iteration is exact); same stopping rule. ``tree``
         runs one pass from the leaves to a root and one back, which is exact on a forest in
-        ``iterations == 1``; it refuses a graph with loops. For ``sum`` on a forest of single
-        edges and lone nodes (the single-frame arm model) it is fused into a few array operations
-        per edge (:func:`_pair_marginals`).
+        ``iterations == 1``; it refuses a graph with loops. For ``sum`` it runs in probability
+        space (:func:`_tree_marginals`), and on a forest of single edges and lone nodes (the
+        single-frame arm model without its wrists' edge) in a dozen array operations for all
+        edges at once (:func:`_stacked_pair_marginals`).
     max_iterations : int
         Flooding iterations at most.
     tolerance : float
@@ -422,12 +560,12 @@ def belief_propagation(
         return _batched([network], mode, max_iterations, tolerance, damping, record, schedule)[0]
     if schedule != "tree":
         raise ValueError(f"unknown schedule {schedule!r}")
-    if mode == "sum" and all(len(c) <= 2 for c in network.components):
-        fused = _pair_marginals(network, record)
-        if fused is not None:
-            return fused
     if not network.is_forest():
         raise ValueError("the tree schedule needs a graph without loops; use 'flooding'")
+    if mode == "sum":
+        fast = _exact_sum_product(network, record)
+        if fast is not None:
+            return fast
     tables = {}
     for (i, j), table in zip(network.edges, network.log_pairwise, strict=True):
         tables[(i, j)], tables[(j, i)] = table, table.T
@@ -732,8 +870,8 @@ def _batched(
         # The networks still iterating: a network that converged leaves the batch, so each stops
         # where a separate run would, and the rest iterate on smaller arrays.
         active, working, active_unary = np.arange(views), messages, unary
+        start = probabilities(working[:, :count])  # then each iteration's end is the next's start
         while len(active) and iterations[active[0]] < max_iterations:
-            start = probabilities(working[:, :count])
             for batch, others, source, table, live in steps:
                 # One gather per neighbour column is cheaper than a 3-D gather and a sum.
                 inputs = source + working[:, others[0]]
@@ -765,8 +903,9 @@ def _batched(
                                        keep_old + old - old.max(axis=2, keepdims=True))
                     new[:, ~live] = 0.0
                 working[:, batch] = new
-            change = np.abs(probabilities(working[:, :count]) - start)
-            now = change.reshape(len(active), -1).max(axis=1)
+            end = probabilities(working[:, :count])
+            now = np.abs(end - start).reshape(len(active), -1).max(axis=1)
+            start = end
             if not np.all(np.isfinite(now)):
                 raise ValueError("a node has no state with non-zero probability")
             residual[active] = now
@@ -779,6 +918,7 @@ def _batched(
             if not going.all():
                 messages[active] = working
                 active, working, active_unary = active[going], working[going], active_unary[going]
+                start = start[going]
                 steps = [(b, others, source[going], _kept(table, going), live)
                          for b, others, source, table, live in steps]
         messages[active] = working

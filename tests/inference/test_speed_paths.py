@@ -1,13 +1,14 @@
 """The fast paths of belief propagation and the arm model give the answers of the plain ones:
-tables given as probabilities, single-precision products, shared product groups, lazy messages,
-views batched, a uniform grid's shared temporal links."""
+stacked pairs and probability-space trees, tables given as probabilities, single-precision
+products, shared product groups, lazy messages, views batched, a uniform grid's shared temporal
+links."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from plugins.inference import model
+from plugins.inference import bp, model
 from plugins.inference.bp import (
     PairwiseMarkovNetwork,
     belief_propagation,
@@ -17,6 +18,7 @@ from plugins.inference.bp import (
 from plugins.inference.model import arm_network, frame_evidence, infer_arms, temporal_links
 from plugins.inference.priors import ArmPriors
 from tests.inference.synthetic import arm_pose, grid_candidates, observation
+from tests.inference.test_bp import brute_force
 
 LADDER = [(0, 1), (2, 3), (0, 2), (1, 3), (2, 4), (3, 5), (4, 5)]  # two frames and a half: loops
 
@@ -28,10 +30,12 @@ def network(rng, sizes, edges, spread=1.0, dtype=None):
     return PairwiseMarkovNetwork(unary, edges, pairwise, scaled)
 
 
-@pytest.mark.parametrize("sizes", [[30, 150, 40, 120], [400, 400, 300, 350]])
-def test_tree_from_tables_as_probabilities_equals_the_joint(sizes):
+@pytest.mark.parametrize(("sizes", "edges"), [([30, 150, 40, 120], [(0, 1), (2, 3)]),
+                                             ([400, 400, 300, 350], [(0, 1), (2, 3)]),
+                                             ([14, 14, 77, 80], [(0, 2), (1, 3), (2, 3)])])
+def test_tree_from_tables_as_probabilities_equals_log_tables(sizes, edges):
     rng = np.random.default_rng(len(sizes) + sizes[0])
-    plain = network(rng, sizes, [(0, 1), (2, 3)], spread=3.0)
+    plain = network(rng, sizes, edges, spread=3.0)
     given = PairwiseMarkovNetwork(plain.log_unary, plain.edges, plain.log_pairwise,
                                   [scaled_table(t) for t in plain.log_pairwise])
     for a, b in zip(belief_propagation(plain, schedule="tree").log_beliefs,
@@ -39,10 +43,10 @@ def test_tree_from_tables_as_probabilities_equals_the_joint(sizes):
         np.testing.assert_allclose(np.exp(a), np.exp(b), atol=1e-12)
 
 
-def test_tree_products_near_underflow_fall_back_to_the_joint():
-    # The wrist state every elbow state favours has evidence e^-700: with the product path's two
-    # separate shifts the margins total ~1e-304 and the other wrist state (e^-100 of it) would
-    # underflow to log 0; the joint's single shift keeps it.
+def test_tree_products_near_underflow_fall_back_to_the_log_space_path():
+    # The wrist state every elbow state favours has evidence e^-700: in probability space, with
+    # separate shifts for evidence and table, the beliefs total ~1e-304 and the other wrist state
+    # (e^-100 of it) would underflow to log 0; the log-space path keeps it.
     k = 70  # a table large enough for the product path
     unary = [np.r_[0.0, np.full(k - 1, -50.0)], np.r_[0.0, np.full(k - 1, -700.0)]]
     table = np.zeros((k, k))
@@ -54,6 +58,72 @@ def test_tree_products_near_underflow_fall_back_to_the_joint():
     np.testing.assert_allclose(want[1][0], -100.0 - np.log(k - 1), atol=1e-9)
     for a, b in zip(want, got, strict=True):
         np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+def assert_exact_tree_run(net, result, atol=1e-12):
+    """Beliefs equal enumeration, history its normalised evidence and then those beliefs."""
+    exact, _, _ = brute_force(net)
+    for got, want in zip(result.beliefs, exact, strict=True):
+        np.testing.assert_allclose(got, want, atol=atol)
+    for i, history in result.history.items():
+        prior = np.exp(net.log_unary[i] - np.logaddexp.reduce(net.log_unary[i]))
+        np.testing.assert_allclose(history, np.stack([prior, exact[i]]), atol=atol)
+
+
+def assert_messages_equal_the_sweep(net, result):
+    """Messages equal the sequential schedule's (exact on a forest after one sweep), up to a
+    constant factor."""
+    swept = belief_propagation(net, schedule="sequential", tolerance=1e-12)
+    assert set(result.log_messages) == set(swept.log_messages)
+    for key, want in swept.log_messages.items():
+        got = result.log_messages[key]
+        np.testing.assert_allclose(np.exp(got - got.max()), np.exp(want - want.max()), atol=1e-12)
+
+
+# Pairs of different shapes (padded), either orientation, and a lone node: the stacked path.
+PAIRS = ([3, 5, 4, 2, 6], [(0, 1), (4, 3)])
+# The single-frame model with its wrists' edge (one chain of four), and a star: probability space.
+TREES = [([4, 5, 7, 6], [(0, 2), (1, 3), (2, 3)]), ([3, 4, 2, 5, 3], [(0, 1), (0, 2), (0, 3), (3, 4)])]
+
+
+@pytest.mark.parametrize(("sizes", "edges"), [PAIRS, *TREES])
+def test_fast_tree_paths_equal_enumeration_and_the_sweep(sizes, edges):
+    net = network(np.random.default_rng(len(edges)), sizes, edges, spread=2.0)
+    assert (net.pair_layout is not None) == (edges == PAIRS[1])
+    result = belief_propagation(net, schedule="tree", record=range(len(sizes)))
+    assert_exact_tree_run(net, result)
+    assert_messages_equal_the_sweep(net, result)
+
+
+@pytest.mark.parametrize(("sizes", "edges"), [PAIRS, *TREES])
+def test_fast_tree_paths_outside_their_range_fall_back_exactly(sizes, edges):
+    net = network(np.random.default_rng(7), sizes, edges)
+    # Evidence of +800 nats overflows the stacked pairs' unshifted joint: probability space.
+    raised = PairwiseMarkovNetwork([u + 800.0 for u in net.log_unary], edges, net.log_pairwise)
+    if raised.pair_layout is not None:
+        assert bp._stacked_pair_marginals(raised.pair_layout, ()) is None
+    # A table peaking 1500 nats above its other entries where the evidence forbids it (−1600):
+    # with both shifted to peak 1 every product underflows, and the log-space path answers.
+    tables = [t.copy() for t in net.log_pairwise]
+    tables[0][0, 0] += 1500.0
+    unary = [u.copy() for u in net.log_unary]
+    unary[edges[0][0]][0] -= 1600.0
+    peaked = PairwiseMarkovNetwork(unary, edges, tables)
+    assert bp._tree_marginals(peaked, ()) is None
+    for shifted in (raised, peaked):
+        assert_exact_tree_run(shifted, belief_propagation(shifted, schedule="tree", record=[0]),
+                              atol=1e-9)
+
+
+def test_forbidden_states_take_zero_belief_on_the_fast_tree_paths():
+    for sizes, edges in (PAIRS, TREES[0]):
+        net = network(np.random.default_rng(1), sizes, edges)
+        unary = [u.copy() for u in net.log_unary]
+        unary[0][1] = -np.inf
+        result = belief_propagation(PairwiseMarkovNetwork(unary, edges, net.log_pairwise),
+                                    schedule="tree")
+        assert result.beliefs[0][1] == 0.0
+        assert result.log_beliefs[0][1] == -np.inf
 
 
 def test_lazy_pair_messages_are_log_belief_minus_evidence():
