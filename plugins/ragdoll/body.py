@@ -244,10 +244,12 @@ def stature(joints: np.ndarray) -> np.ndarray:
     needs no head top or sole, which neither the hints nor the captures mark reliably.
     """
     j = np.asarray(joints, dtype=np.float64)
-    # One norm over the six bones (per frame it was six calls, most of this function's cost).
-    lengths = np.linalg.norm(j[..., _STATURE_FROM, :] - j[..., _STATURE_TO, :], axis=-1)
-    head, trunk, thigh_l, shin_l, thigh_r, shin_r = np.moveaxis(lengths, -1, 0)
-    return head + trunk + 0.5 * (thigh_l + shin_l + thigh_r + shin_r)
+    # The six bones at once, in as few numpy calls as the sum allows: for one pose, numpy's
+    # per-call cost is the cost (np.linalg.norm and np.moveaxis were most of it).
+    bones = j.take(_STATURE_FROM, axis=-2) - j.take(_STATURE_TO, axis=-2)
+    lengths = np.sqrt((bones * bones).sum(axis=-1))
+    # head + trunk + the mean of the legs' thigh + shin
+    return lengths[..., :2].sum(axis=-1) + 0.5 * lengths[..., 2:].sum(axis=-1)
 
 
 _STATURE_BONES = (

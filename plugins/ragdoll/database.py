@@ -71,6 +71,70 @@ def resample_joints(joints: np.ndarray, frame_time: float, fps: float) -> np.nda
     return (1.0 - fraction) * j[lower] + fraction * j[upper]
 
 
+_SCAN_QUERIES = 64
+"""Most queries :meth:`MotionDatabase.query` answers with a :class:`NearestScan` at once."""
+
+
+class NearestScan:
+    """The nearest row of a :class:`cKDTree` for each of a few queries, by one matrix product.
+
+    In the descriptor's 39–40 dimensions the tree visits most of its leaves for a ragdoll's pose,
+    which is rarely near any capture; ``|x − q|² − |q|² = |x|² − 2 x·q`` for every row and query
+    at once costs a fraction of that. Identical rows are scanned once, answered as the tree
+    answers them (by its first in the tree's order); rows within the expanded form's rounding of
+    the nearest are settled by their distances computed directly, the first in the tree's order
+    among equals. Its memory grows with queries × rows: it is meant for the few queries of a frame.
+    """
+
+    def __init__(self, tree: cKDTree) -> None:
+        self._data = tree.data
+        rows = tree.data[tree.indices]
+        _, first = np.unique(rows, axis=0, return_index=True)
+        first.sort()
+        self._answer = tree.indices[first]
+        """Per scanned row, the index into the tree's data the tree answers for it."""
+        unique = rows[first]
+        # (D + 1, N): −2 xᵀ over |x|², so that [q, 1] @ it is the expanded form in one product.
+        self._expanded = np.vstack([-2.0 * unique.T, (unique * unique).sum(axis=1)])
+        # Scratch for points apart only in their last coordinate (:meth:`_expanded_form`): the
+        # shared part of their product, filled per query, over the last coordinate's row.
+        self._shared_and_last = np.stack([np.zeros(len(unique)), self._expanded[-2]])
+        self._largest = float(self._expanded[-1].max(initial=0.0))
+
+    def nearest(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices into the tree's data (M,) and distances (M,) of the rows nearest ``queries`` (M, D)."""
+        q = np.asarray(queries, dtype=np.float64)
+        expanded = self._expanded_form(q)
+        rank = expanded.argmin(axis=1)
+        # Far above the expanded form's rounding (a few ulps of |x|² + |q|² per term).
+        rounding = 1e-9 * (self._largest + (q * q).sum(axis=1))
+        near = expanded <= (expanded[np.arange(len(q)), rank] + rounding)[:, None]
+        if np.count_nonzero(near) > len(q):
+            return self._closest(q, *np.nonzero(near))
+        index = self._answer[rank]
+        offsets = self._data[index] - q
+        return index, np.sqrt((offsets * offsets).sum(axis=1))
+
+    def _expanded_form(self, q: np.ndarray) -> np.ndarray:
+        if len(q) > 1 and (q[1:, :-1] == q[0, :-1]).all():
+            # Points apart only in their last coordinate (the ragdoll's pose at several speeds):
+            # the rest's part of the product is one row's, the last's a multiple of its row.
+            np.matmul(np.append(q[0, :-1], (0.0, 1.0)), self._expanded, out=self._shared_and_last[0])
+            coefficients = np.ones((len(q), 2))
+            coefficients[:, 1] = q[:, -1]
+            return coefficients @ self._shared_and_last
+        return np.column_stack([q, np.ones(len(q))]) @ self._expanded
+
+    def _closest(self, q: np.ndarray, query: np.ndarray, rank: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Of the candidate (query, rank) pairs, each query's nearest; the first scanned of equals."""
+        index = self._answer[rank]
+        offsets = self._data[index] - q[query]
+        distances = np.sqrt((offsets * offsets).sum(axis=1))
+        ranked = np.lexsort((rank, distances, query))
+        first = ranked[np.flatnonzero(np.diff(query[ranked], prepend=-1))]
+        return index[first], distances[first]
+
+
 @dataclass(frozen=True)
 class Match:
     """A database answer: the voted label and its vote share, and the matched entry."""
@@ -113,10 +177,12 @@ class MotionDatabase:
         self.clip_names = clip_names
         self.config = config
         self.speeds = np.zeros(len(labels)) if speeds is None else np.asarray(speeds, dtype=np.float64)
+        self._label_names: list[str] = labels.tolist()
         self.tree = cKDTree(descriptors)
         # Poses and travel in one space: a query that knows how fast the person moves (the ragdoll's
         # does) is matched on both, one that does not (a single pose) on the pose alone.
         self.motion_tree = cKDTree(np.column_stack([descriptors, config.speed_weight * self.speeds]))
+        self._pose_scan, self._motion_scan = NearestScan(self.tree), NearestScan(self.motion_tree)
 
     @property
     def actions(self) -> list[str]:
@@ -203,17 +269,21 @@ class MotionDatabase:
         """
         q = np.atleast_2d(np.asarray(descriptors, dtype=np.float64))
         kk = max(1, min(k, len(self)))
-        tree = self.tree
+        tree, scan = self.tree, self._pose_scan
         if speeds is not None:
             speed = np.asarray(speeds, dtype=np.float64).reshape(len(q), 1)
             q = np.concatenate([q, self.config.speed_weight * speed], axis=1)
-            tree = self.motion_tree
-        distances, indices = tree.query(q, k=kk)
+            tree, scan = self.motion_tree, self._motion_scan
         if kk == 1:
-            # (M,) each: the nearest neighbour, the ragdoll's query once a frame.
+            # A frame's few queries by the scan, bulk ones by the tree: the same answers.
+            if len(q) <= _SCAN_QUERIES:
+                indices, distances = scan.nearest(q)
+            else:
+                distances, indices = tree.query(q, k=1)
             return [
-                Match(str(self.labels[i]), 1.0, int(i), float(d)) for i, d in zip(indices, distances, strict=True)
+                Match(self._label_names[i], 1.0, i, d) for i, d in zip(indices.tolist(), distances.tolist(), strict=True)
             ]
+        distances, indices = tree.query(q, k=kk)
         distances = distances.reshape(len(q), kk)
         indices = indices.reshape(len(q), kk)
         matches = []

@@ -17,6 +17,8 @@ fixed 30–50° error on two pelvis bones (which hid the legs' swing behind a co
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from plugins.messages import JOINTS
@@ -51,7 +53,10 @@ here is the hips' midpoint (:func:`canonical_pose`)."""
 _PROXIMAL = np.array([JOINT_INDEX[a] for a, _ in BONES])
 _DISTAL = np.array([JOINT_INDEX[b] for _, b in BONES])
 _PELVIS = JOINT_INDEX["pelvis"]
-_HIPS = [JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]]
+_HIP_L, _HIP_R = JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]
+_SHOULDER_L, _SHOULDER_R = JOINT_INDEX["shoulder_l"], JOINT_INDEX["shoulder_r"]
+# (a × b)_k = a_{k+1} b_{k+2} − a_{k+2} b_{k+1}: the cross product as two gathers per side.
+_NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])
 _MIRROR = np.array([
     JOINT_INDEX[n[:-2] + ("_r" if n.endswith("_l") else "_l")] if n[-2:] in ("_l", "_r") else i
     for i, n in enumerate(JOINTS)
@@ -71,31 +76,26 @@ def heading_frame(joints: np.ndarray, up: np.ndarray = Y_UP) -> np.ndarray:
     up : (3,) array, the world's up direction in the joints' frame (y for captures; in the camera
         frame, the camera rotation applied to y).
     """
+    # Written for one pose as much as for a clip: per frame, numpy's per-call cost is the cost,
+    # so reductions are array methods and the cross product two gathers (np.cross costs more).
     j = np.asarray(joints, dtype=np.float64)
     u = np.asarray(up, dtype=np.float64)
-    u = u / np.linalg.norm(u)
-    i = JOINT_INDEX
-    lateral = (j[..., i["hip_l"], :] - j[..., i["hip_r"], :]) + (
-        j[..., i["shoulder_l"], :] - j[..., i["shoulder_r"], :]
-    )
-    lateral = lateral - np.sum(lateral * u, axis=-1, keepdims=True) * u
-    # np.linalg.norm's own sum of squares, without its per-call overhead (a frame makes two).
-    length = np.sqrt(np.sum(lateral * lateral, axis=-1, keepdims=True))
+    u = u / np.sqrt(u.dot(u))
+    lateral = (j[..., _HIP_L, :] - j[..., _HIP_R, :]) + (j[..., _SHOULDER_L, :] - j[..., _SHOULDER_R, :])
+    lateral = lateral - (lateral * u).sum(axis=-1, keepdims=True) * u
+    length = np.sqrt((lateral * lateral).sum(axis=-1, keepdims=True))
     lateral = lateral / np.maximum(length, 1e-9)
     frame = np.empty(lateral.shape + (3,))
     frame[..., 0] = lateral
     frame[..., 1] = u
-    # forward = lateral × up, written out: np.cross costs more than the rest for a single pose.
-    lx, ly, lz = lateral[..., 0], lateral[..., 1], lateral[..., 2]
-    frame[..., 0, 2] = ly * u[2] - lz * u[1]
-    frame[..., 1, 2] = lz * u[0] - lx * u[2]
-    frame[..., 2, 2] = lx * u[1] - ly * u[0]
+    frame[..., 2] = lateral[..., _NEXT] * u[_AFTER] - lateral[..., _AFTER] * u[_NEXT]
     return frame
 
 
 def hip_centre(joints: np.ndarray) -> np.ndarray:
     """The midpoint (…, 3) of the hips: the one pelvis point every skeleton agrees on."""
-    return np.asarray(joints, dtype=np.float64)[..., _HIPS, :].mean(axis=-2)
+    j = np.asarray(joints, dtype=np.float64)
+    return 0.5 * (j[..., _HIP_L, :] + j[..., _HIP_R, :])
 
 
 def hip_pelvis(joints: np.ndarray) -> np.ndarray:
@@ -147,8 +147,8 @@ def pose_descriptor(joints: np.ndarray, up: np.ndarray = Y_UP, frame: np.ndarray
     True
     """
     local = canonical_pose(joints, up, frame)
-    bones = local[..., _DISTAL, :] - local[..., _PROXIMAL, :]
-    bones = bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-9)
+    bones = local.take(_DISTAL, axis=-2) - local.take(_PROXIMAL, axis=-2)
+    bones = bones / np.maximum(np.sqrt((bones * bones).sum(axis=-1, keepdims=True)), 1e-9)
     return bones.reshape(*bones.shape[:-2], 3 * len(BONES))
 
 
@@ -242,14 +242,17 @@ def seen_speed(
     >>> round(seen_speed(np.array([0.0, 0, 10]), np.array([0.0, 0, 3.5]), 1.75, up, 0.175), 2)
     1.0
     """
-    u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    # A vector's norm as math.sqrt(x.dot(x)), np.linalg.norm's own sum for a vector, without its
+    # per-call cost (this runs a few times a frame).
+    u = np.asarray(up, dtype=np.float64)
+    u = u / math.sqrt(u.dot(u))
     v = np.asarray(velocity, dtype=np.float64)
-    v = v - np.dot(v, u) * u
+    v = v - v.dot(u) * u
     if sight_scale > 0.0:
         p = np.asarray(position, dtype=np.float64)
-        sight = p - np.dot(p, u) * u
-        sight = sight / max(float(np.linalg.norm(sight)), 1e-9)
-        angular = stature / max(float(np.linalg.norm(p)), 1e-9)
+        sight = p - p.dot(u) * u
+        sight = sight / max(math.sqrt(sight.dot(sight)), 1e-9)
+        angular = stature / max(math.sqrt(p.dot(p)), 1e-9)
         gain = angular**2 / (angular**2 + sight_scale**2)
-        v = v - (1.0 - gain) * np.dot(v, sight) * sight
-    return float(np.linalg.norm(v)) / max(stature, 1e-9)
+        v = v - (1.0 - gain) * v.dot(sight) * sight
+    return math.sqrt(v.dot(v)) / max(stature, 1e-9)

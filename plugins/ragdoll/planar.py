@@ -64,6 +64,28 @@ def planar_limits(axes: np.ndarray) -> np.ndarray:
     return out
 
 
+def camera_map(carrier: np.ndarray, offsets: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``M`` (3 (B + J), 3 B + 2 B + 1): camera-frame body centres and joints from a planar state.
+
+    ``M @ [angle_b, x_b, y_b for each body, cos angle_b…, sin angle_b…, 1]`` is the body centres
+    (B, 3) then the joints (J, 3), flattened: each joint is its carrier body's centre plus its
+    pymunk-frame ``offsets`` (J, 2) turned by that body's angle, ``depth`` (B + J,) the points'
+    (fixed) depths. The state enters linearly once its angles' cosines and sines are known.
+    """
+    bodies = len(depth) - len(carrier)
+    out = np.zeros((3 * len(depth), 5 * bodies + 1))
+    cos, sin = 3 * bodies, 4 * bodies
+    for b in range(bodies):
+        out[3 * b, 3 * b + 1] = 1.0
+        out[3 * b + 1, 3 * b + 2] = -1.0  # camera y is pymunk's −y
+    for j, (b, (ox, oy)) in enumerate(zip(carrier, offsets, strict=True)):
+        row = 3 * (bodies + j)
+        out[row, [3 * b + 1, cos + b, sin + b]] = (1.0, ox, -oy)
+        out[row + 1, [3 * b + 2, sin + b, cos + b]] = (-1.0, -ox, -oy)
+    out[2::3, -1] = depth
+    return out
+
+
 class PymunkRagdoll:
     """A planar ragdoll in its own :class:`pymunk.Space`, simulated in camera-frame metres.
 
@@ -109,6 +131,14 @@ class PymunkRagdoll:
         self.space.iterations = iterations
         self.space.damping = float(np.exp(-damping))
         self._read = pymunk.batch.Buffer()
+        # Written in place and handed to pymunk once: a sub-step fills it rather than exporting
+        # a new buffer (pymunk keeps its storage exported, and only its elements may change).
+        self._force = np.zeros((len(BODIES), 2))
+        self._force_write = pymunk.batch.Buffer()
+        self._force_write.set_float_buf(self._force)
+        self._moved = np.zeros((len(BODIES), 2))
+        self._moved_write = pymunk.batch.Buffer()
+        self._moved_write.set_float_buf(self._moved)
         self._build()
 
     def _build(self) -> None:
@@ -137,23 +167,31 @@ class PymunkRagdoll:
             self.space.add(hinge, limit)
         self.limits = limits
         # Joints as offsets from the centre of the body that carries them (head: the head itself).
-        carrier = np.array([
-            BODY_INDEX[JOINT_BODY[n]] if n in JOINT_BODY else BODY_INDEX["head"] for n in JOINT_INDEX
-        ])
-        self._carrier = carrier
-        offset = joints - rest_centres[carrier]
-        self._joint_offsets = np.stack([offset[:, 0], -offset[:, 1]], axis=1)
-        self._joint_depth = joints[:, 2]
-        self._centre_depth = rest_centres[:, 2]
+        carrier = [BODY_INDEX[JOINT_BODY[n]] if n in JOINT_BODY else BODY_INDEX["head"] for n in JOINT_INDEX]
+        offsets = (joints - rest_centres[carrier])[:, :2] * _FLIP_Y
+        self._camera_map = camera_map(np.array(carrier), offsets, np.concatenate([rest_centres, joints])[:, 2])
+        # The map's input, filled in place by each read; views of its parts, made once.
+        n = len(BODIES)
+        self._features = np.zeros(self._camera_map.shape[1])
+        self._features[-1] = 1.0
+        self._packed_features = self._features[: 3 * n]
+        self._cos_features = self._features[3 * n : 4 * n]
+        self._sin_features = self._features[4 * n : 5 * n]
+        self._depths = self._camera_map[2::3, -1]
 
-    def _planar(self) -> tuple[np.ndarray, np.ndarray]:
-        # One batched read of all 17 bodies (pymunk.batch packs angle, x, y per body, in the
-        # space's body order, which is ``self.bodies``'): reading them one property at a time
-        # was most of a frame's cost.
-        # The buffer is reused (cleared: pymunk appends) and the state copied out of it once.
+    def _read_packed(self) -> np.ndarray:
+        """(17, 3) angle, x, y of each body (pymunk's frame) in the space's body order, which is
+        ``self.bodies``': a view of the read buffer, valid until the next read.
+
+        One batched read, as reading the bodies a property at a time was most of a frame's cost;
+        the buffer is reused (cleared: pymunk appends)."""
         self._read.clear()
         pymunk.batch.get_space_bodies(self.space, _ANGLE_POSITION, self._read)
-        packed = np.frombuffer(self._read.float_buf(), dtype=np.float64).reshape(-1, 3).copy()
+        return np.frombuffer(self._read.float_buf(), dtype=np.float64).reshape(-1, 3)
+
+    def _planar(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (17, 2) and angles (17,) in pymunk's frame, copied out of the read buffer."""
+        packed = self._read_packed().copy()
         return packed[:, 1:], packed[:, 0]
 
     def relative_angles(self) -> np.ndarray:
@@ -162,24 +200,16 @@ class PymunkRagdoll:
         parents = [BODY_INDEX[s.parent] if s.parent else b for b, s in enumerate(BODY_SPECS)]
         return angles - angles[parents]
 
-    def _to_camera(self, positions: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # Filled column by column: np.column_stack cost more than the arithmetic for 17 rows.
-        centres = np.empty((len(positions), 3))
-        centres[:, 0] = positions[:, 0]
-        centres[:, 1] = -positions[:, 1]
-        centres[:, 2] = self._centre_depth
-        carried = positions[self._carrier]
-        a = angles[self._carrier]
-        cos, sin = np.cos(a), np.sin(a)
-        ox, oy = self._joint_offsets[:, 0], self._joint_offsets[:, 1]
-        joints = np.empty((len(a), 3))
-        joints[:, 0] = carried[:, 0] + cos * ox - sin * oy
-        joints[:, 1] = -(carried[:, 1] + sin * ox + cos * oy)
-        joints[:, 2] = self._joint_depth
-        return centres, joints
-
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._to_camera(*self._planar())
+        # One product of :func:`camera_map` gives every point: per sub-step, numpy's per-call
+        # cost is the cost, so the read goes straight into the map's input.
+        packed = self._read_packed()
+        np.copyto(self._packed_features, packed.ravel())
+        angle = packed[:, 0]
+        np.cos(angle, out=self._cos_features)
+        np.sin(angle, out=self._sin_features)
+        points = (self._camera_map @ self._features).reshape(-1, 3)
+        return points[: len(packed)], points[len(packed) :]
 
     def orientations(self) -> np.ndarray:
         _, angles = self._planar()
@@ -187,25 +217,18 @@ class PymunkRagdoll:
         return (spin * Rotation.from_matrix(self.axes)).as_quat()
 
     def simulate(self, forces: ForceField, steps: int) -> None:
-        buffer = pymunk.batch.Buffer()
         for _ in range(steps):
-            centres, joints = self._to_camera(*self._planar())
+            centres, joints = self.state()
             # The in-plane part, image y up: pymunk's y is the camera's −y.
-            planar = forces(centres, joints)[:, :2] * _FLIP_Y
-            buffer.set_float_buf(planar.tobytes())
-            pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.FORCE, buffer)
+            np.multiply(forces(centres, joints)[:, :2], _FLIP_Y, out=self._force)
+            pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.FORCE, self._force_write)
             self.space.step(self.timestep)
 
     def translate(self, offset: np.ndarray) -> None:
-        positions, _ = self._planar()
-        moved = positions + np.asarray(offset, dtype=np.float64)[:2] * _FLIP_Y
-        buffer = pymunk.batch.Buffer()
-        buffer.set_float_buf(moved.tobytes())
-        pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.POSITION, buffer)
+        np.add(self._read_packed()[:, 1:], np.asarray(offset, dtype=np.float64)[:2] * _FLIP_Y, out=self._moved)
+        pymunk.batch.set_space_bodies(self.space, pymunk.batch.BodyFields.POSITION, self._moved_write)
         # Depth is not simulated: the plane itself moves.
-        dz = float(offset[2])
-        self._joint_depth = self._joint_depth + dz
-        self._centre_depth = self._centre_depth + dz
+        self._depths += float(offset[2])
 
     def turn(self, angle: float, up: np.ndarray, pivot: np.ndarray) -> None:
         raise NotImplementedError("a planar ragdoll stays in its plane and cannot turn about the vertical")

@@ -61,13 +61,15 @@ def nearest_point_on_ray(points: np.ndarray, directions: np.ndarray) -> np.ndarr
     """
     c = np.asarray(points, dtype=np.float64)
     d = np.asarray(directions, dtype=np.float64)
-    along = np.maximum(np.sum(c * d, axis=-1, keepdims=True), 0.0)
+    along = np.maximum((c * d).sum(axis=-1, keepdims=True), 0.0)
     return along * d
 
 
 def ray_distance(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
     """Distance (...,) from each point to its ray (see :func:`nearest_point_on_ray`)."""
-    return np.linalg.norm(nearest_point_on_ray(points, directions) - points, axis=-1)
+    # np.linalg.norm's sum of squares, without its per-call cost (a frame scores every hint).
+    across = nearest_point_on_ray(points, directions) - points
+    return np.sqrt((across * across).sum(axis=-1))
 
 
 def ray_force(centres: np.ndarray, directions: np.ndarray, gain: float | np.ndarray) -> np.ndarray:
@@ -160,9 +162,9 @@ def ray_scores(
     """
     # Only the allowed pairs (one or two slots per ray) are scored, not every slot × ray.
     slot, ray = _allowed_pairs(tuple(slot_names), tuple(names), swap_sides)
-    d = ray_distance(np.asarray(anchor_points)[slot], np.asarray(directions)[ray])
+    d = ray_distance(np.asarray(anchor_points).take(slot, axis=0), np.asarray(directions).take(ray, axis=0))
     out = np.full((len(slot_names), len(names)), -np.inf)
-    out[slot, ray] = np.asarray(reliability, dtype=np.float64)[ray] * np.exp(-0.5 * (d / sigma) ** 2)
+    out[slot, ray] = np.asarray(reliability, dtype=np.float64).take(ray) * np.exp(-0.5 * (d / sigma) ** 2)
     return out
 
 
@@ -195,18 +197,15 @@ def choose_rays(scores: np.ndarray, min_score: float = 0.0) -> np.ndarray:
     >>> choose_rays(np.array([[0.9, 0.8], [0.7, 0.1]]))
     array([0, 1])
     """
-    s = np.array(scores, dtype=np.float64)
-    out = np.full(s.shape[0], -1, dtype=np.int64)
-    if s.size == 0:
-        return out
-    s[~(s >= min_score)] = -np.inf
-    if np.all(np.isfinite(s).sum(axis=0) <= 1):
+    given = np.asarray(scores, dtype=np.float64)
+    if given.size == 0:
+        return np.full(given.shape[0], -1, dtype=np.int64)
+    s = np.where(given >= min_score, given, -np.inf)
+    if (np.isfinite(s).sum(axis=0) <= 1).all():
         # No ray may serve two slots (the usual case: each hint's name is one slot's), so slots
         # never compete and the greedy order is moot: each takes its best ray.
-        best = np.argmax(s, axis=1)
-        found = np.isfinite(s[np.arange(len(s)), best])
-        out[found] = best[found]
-        return out
+        return np.where(np.isfinite(s.max(axis=1)), s.argmax(axis=1), -1)
+    out = np.full(s.shape[0], -1, dtype=np.int64)
     for _ in range(min(s.shape)):
         flat = int(np.argmax(s))
         slot, ray = divmod(flat, s.shape[1])

@@ -5,7 +5,7 @@ import pytest
 
 from plugins.messages import JOINTS
 from plugins.ragdoll.backend import facing_camera
-from plugins.ragdoll.body import BODIES, BODY_INDEX, body_centres, rest_joints
+from plugins.ragdoll.body import BODIES, BODY_INDEX, JOINT_BODY, body_centres, rest_joints
 from plugins.ragdoll.bullet import PybulletRagdoll
 from plugins.ragdoll.controller import ControlSettings, PersonRagdoll
 from plugins.ragdoll.planar import PymunkRagdoll, planar_axes, planar_limits
@@ -220,4 +220,26 @@ def test_pymunk_batched_reads_and_forces_are_per_body():
     )
     assert ragdoll.bodies[5].velocity.x > 0 and ragdoll.bodies[5].velocity.y < 0
     reference.close()
+    ragdoll.close()
+
+
+def test_pymunk_state_is_each_body_placing_its_joints():
+    # The camera map (one product per read) against pymunk's own per-body transform.
+    ragdoll = PymunkRagdoll(1.75, np.array([0.3, 0.1, 5.0]), plane="frontal")
+    rest = [tuple(b.position) for b in ragdoll.bodies]
+    _, rest_joint_positions = ragdoll.state()
+    carriers = [BODY_INDEX[JOINT_BODY.get(name, "head")] for name in JOINTS]
+    offsets = [
+        (joint[0] - rest[b][0], -joint[1] - rest[b][1]) for joint, b in zip(rest_joint_positions, carriers, strict=True)
+    ]
+    rng = np.random.default_rng(5)
+    for body in ragdoll.bodies:
+        body.angle = float(rng.uniform(-3.0, 3.0))
+        body.position = tuple(rng.normal(size=2))
+    ragdoll.translate(np.array([0.1, -0.2, 0.7]))
+    centres, joints = ragdoll.state()
+    np.testing.assert_allclose(centres[:, :2], [(b.position.x, -b.position.y) for b in ragdoll.bodies], atol=1e-12)
+    expected = [ragdoll.bodies[b].local_to_world(o) for b, o in zip(carriers, offsets, strict=True)]
+    np.testing.assert_allclose(joints[:, :2], [(p.x, -p.y) for p in expected], atol=1e-12)
+    np.testing.assert_allclose(joints[:, 2], rest_joint_positions[:, 2] + 0.7, atol=1e-12)
     ragdoll.close()

@@ -8,6 +8,7 @@ from plugins.ragdoll.database import (
     Clip,
     DatabaseConfig,
     MotionDatabase,
+    NearestScan,
     database_key,
     library_clips,
     resample_joints,
@@ -106,3 +107,33 @@ def test_speed_tells_apart_clips_of_the_same_poses():
     for label, speed in (("walk", 0.3), ("run", 1.5)):
         matches = db.query(poses, speeds=np.full(len(poses), speed))
         assert {m.label for m in matches} == {label}
+
+
+def test_the_scan_finds_the_trees_nearest_rows():
+    # The library has identical rows (its standing capture repeats one pose): of those the scan
+    # must answer the one the tree answers.
+    db = MotionDatabase.build(library_clips(["walk", "run", "stand"]), DatabaseConfig(fps=30.0))
+    rng = np.random.default_rng(2)
+    for tree in (db.tree, db.motion_tree):
+        scan = NearestScan(tree)
+        rows = tree.data[rng.choice(len(tree.data), 40, replace=False)]
+        stand = tree.data[db.labels == "stand"][:3]
+        for queries in (rows, stand, rows + 0.05 * rng.normal(size=rows.shape), rng.normal(size=rows.shape)):
+            # Each alone, all at once, and one point at several values of its last coordinate.
+            speeds = np.column_stack([np.repeat(queries[:1, :-1], 8, axis=0), np.linspace(0.0, 6.0, 8)])
+            for batch in (*queries[:5, None], queries, speeds):
+                distances, indices = tree.query(batch, k=1)
+                found, found_distances = scan.nearest(batch)
+                np.testing.assert_array_equal(found, indices)
+                np.testing.assert_allclose(found_distances, distances, rtol=1e-12, atol=1e-12)
+
+
+def test_a_frames_queries_and_bulk_ones_get_the_same_matches():
+    db = MotionDatabase.build(library_clips(["walk", "run", "stand"]), DatabaseConfig(fps=30.0))
+    poses = pose_descriptor(library_clips(["jump"])[0].joints)
+    speeds = np.linspace(0.0, 3.0, len(poses))
+    bulk = db.query(poses, speeds=speeds)
+    assert len(poses) > 64  # the tree's side of MotionDatabase.query
+    few = [m for p, s in zip(poses, speeds, strict=True) for m in db.query(p, speeds=np.array([s]))]
+    assert [(m.label, m.index) for m in few] == [(m.label, m.index) for m in bulk]
+    np.testing.assert_allclose([m.distance for m in few], [m.distance for m in bulk], rtol=1e-12)

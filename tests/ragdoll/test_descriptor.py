@@ -7,9 +7,12 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from plugins.messages import JOINTS
+from plugins.ragdoll.body import stature
 from plugins.ragdoll.descriptor import (
     BONES,
     canonical_pose,
+    heading_frame,
+    hip_centre,
     mirror_canonical,
     pose_descriptor,
     seen_speed,
@@ -102,3 +105,21 @@ def test_seen_speed_discounts_a_far_persons_depth_but_not_their_sideways_travel(
         assert seen_speed(where, towards, 1.75, up, sight_scale=0.07) == pytest.approx(truth * kept)
         # Near (3 m) the depth keeps nearly all of its travel, far (30 m) well under half.
         assert kept > 0.95 if depth < 10 else kept < 0.45
+
+
+def test_the_per_pose_forms_equal_the_textbook_ones():
+    # heading_frame, hip_centre and stature are written for numpy's per-call cost on one pose.
+    rng = np.random.default_rng(4)
+    joints = rng.normal(size=(6, 15, 3))
+    up = np.array([0.1, -2.0, 0.3])
+    frame = heading_frame(joints, up)
+    np.testing.assert_allclose(frame[..., 2], np.cross(frame[..., 0], frame[..., 1]), atol=1e-15)
+    np.testing.assert_allclose(np.einsum("...ji,...jk->...ik", frame, frame), np.broadcast_to(np.eye(3), frame.shape), atol=1e-12)
+    i = JOINTS.index
+    np.testing.assert_array_equal(hip_centre(joints), joints[:, [i("hip_l"), i("hip_r")]].mean(axis=1))
+    bones = [("head", "neck"), ("neck", "pelvis"), ("hip_l", "knee_l"), ("knee_l", "ankle_l"),
+             ("hip_r", "knee_r"), ("knee_r", "ankle_r")]
+    lengths = [np.linalg.norm(joints[:, i(a)] - joints[:, i(b)], axis=-1) for a, b in bones]
+    expected = lengths[0] + lengths[1] + 0.5 * (lengths[2] + lengths[3] + lengths[4] + lengths[5])
+    np.testing.assert_allclose(stature(joints), expected, rtol=1e-15)
+    np.testing.assert_allclose(stature(joints[0]), expected[0], rtol=1e-15)
