@@ -4,7 +4,6 @@ simulate, describe the pose, query the database for the next prediction and the 
 
 from __future__ import annotations
 
-import copy
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -38,8 +37,10 @@ class ControlSettings:
 
     steps: int = 6  # sub-steps per frame: 8 gave the same accuracy (notes/paper001.md, round 4)
     settle: int = 5  # passes of a person's first frame, time frozen, before the track starts
+    max_trunk_tilt_deg: float = 60.0  # beyond it the pose is no walker's: its rays do not move the track
     ray_gain: float = 900.0
     prediction_gain: float = 300.0
+    upright_gain: float = 50.0  # the trunk's pull over the hips (upright_force_matrix)
     ray_sigma: float = 0.35
     min_score: float = 0.01
     swap_sides: bool = False
@@ -130,6 +131,32 @@ def point_force_matrix(masses: np.ndarray, gain: float) -> np.ndarray:
     return remove_net @ ((gain * m)[:, None] * relative)
 
 
+UPRIGHT_BODIES = ("head", "spine")
+"""The trunk: the bodies :func:`upright_force_matrix` pulls over the hips."""
+
+
+def upright_force_matrix(masses: np.ndarray, gain: float) -> np.ndarray:
+    """``U`` (17×15): ``U @ joints @ (I − u uᵀ)`` pulls the trunk over the hips, less its sum.
+
+    Without gravity nothing but the prediction's net torque holds a ragdoll upright, and a tilt
+    is cheap for the rays: it shortens the body in the image, which the track then reads as the
+    person being nearer (the rigid fit scales the bundle by depth), so tilt and depth feed each
+    other until the ragdoll lies down with its hips at the camera (notes/paper001.md, round 7).
+    Each trunk body ``b`` is pulled by ``gain · m_b`` times its horizontal offset from the hips'
+    vertical; removing the sum, as :func:`internal_forces` does, leaves a pure uprighting torque,
+    so it never moves the ragdoll off its rays.
+    """
+    m = np.asarray(masses, dtype=np.float64)
+    hips = np.zeros(len(JOINT_INDEX))
+    hips[[JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]]] = 0.5
+    pull = np.zeros((len(m), len(JOINT_INDEX)))
+    for name in UPRIGHT_BODIES:
+        b = BODY_INDEX[name]
+        pull[b] = gain * m[b] * (hips - CENTRE_WEIGHTS[b])
+    remove_net = np.eye(len(m)) - np.outer(m / m.sum(), np.ones(len(m)))
+    return remove_net @ pull
+
+
 def align_prediction(
     canonical: np.ndarray, joints: np.ndarray, up: np.ndarray, frame: np.ndarray | None = None
 ) -> np.ndarray:
@@ -186,6 +213,9 @@ class PersonRagdoll:
         self._centre_w, self._joint_w, self._share = _slot_matrices(ragdoll.masses)
         self._slot_mass = self._share.astype(bool) @ ragdoll.masses
         self._point_matrix = point_force_matrix(ragdoll.masses, settings.prediction_gain)
+        self._upright_matrix = upright_force_matrix(ragdoll.masses, settings.upright_gain)
+        self._horizontal = np.eye(3) - np.outer(self.up, self.up)
+        self._upright_cos = float(np.cos(np.radians(settings.max_trunk_tilt_deg)))
         self._hips: np.ndarray | None = None
         self._velocity = np.zeros(3)
         self._described = (np.zeros((0, 3)), np.eye(3))  # the joints _predict last saw, their heading frame
@@ -200,10 +230,14 @@ class PersonRagdoll:
             # standing person's (a frontal runner's first frames read up to 22% too far): while
             # the pose settles, that depth moves with the pose, not with the person, and the
             # track's velocity learns the settling. So on a person's first frame the ragdoll
-            # first takes the rays' pose, time frozen: each pass is the frame's pull from the
-            # track's start, which stays unspent. A pass without rays would only coast: stop.
+            # first takes the rays' pose, time frozen, held where the track starts (the box's
+            # place and the box height's depth). The passes do not measure: a pose shaped at a
+            # depth fits the rays there, so passes that each re-measured the place walked it off
+            # with the pose — with few parts seen, 18% too far — and the first frames then read
+            # the way back as an approach (notes/paper001.md, round 7). A pass without rays
+            # would only coast: stop.
             for _ in range(self.settings.settle):
-                if not self._pull(directions, names, reliability, copy.deepcopy(self.track)):
+                if not self._pull(directions, names, reliability, None):
                     break
         if not self._pull(directions, names, reliability, self.track):
             # No ray (no hint, or only ones of no reliability: a tracker coasting its box) is no
@@ -212,8 +246,11 @@ class PersonRagdoll:
             return None
         return self._predict()
 
-    def _pull(self, directions: np.ndarray, names: list[str], reliability: np.ndarray, track: RigidTrack) -> int:
-        """One frame's ray and point forces, with ``track`` placing the ragdoll; the rays used."""
+    def _pull(
+        self, directions: np.ndarray, names: list[str], reliability: np.ndarray, track: RigidTrack | None
+    ) -> int:
+        """One frame's ray and point forces, with ``track`` placing the ragdoll (None: a settling
+        pass, held where this person's track starts); the rays used."""
         s = self.settings
         centres, joints = self.ragdoll.state()
         chosen_slots, chosen_dirs, chosen_reliability = self._choose(
@@ -233,9 +270,11 @@ class PersonRagdoll:
         # out of pose to reach rays it is too small for. The track keeps its own position: the
         # hips the simulation moved within the frame would count the ragdoll's momentum twice.
         hips = hip_centre(joints)
-        track.predict()
-        track.update(slot_c @ centres + slot_j @ joints - hips, chosen_dirs, chosen_reliability)
-        shift = track.position - hips
+        if track is not None:
+            track.predict()
+            if self._upright(joints, hips):
+                track.update(slot_c @ centres + slot_j @ joints - hips, chosen_dirs, chosen_reliability)
+        shift = (self.track if track is None else track).position - hips
         self.ragdoll.translate(shift)
         if len(chosen_slots):
             self._face_travel(hips + shift, joints)
@@ -253,6 +292,7 @@ class PersonRagdoll:
             point_const = internal_forces(s.prediction_gain * self.ragdoll.masses[:, None] * offsets, self.ragdoll.masses)
         # Each chosen ray's pull, gain · (p − c), shared by its bodies: one matrix per frame.
         pull_share = share.T * gain[None, :]
+        upright, horizontal = self._upright_matrix, self._horizontal
 
         def forces(centres: np.ndarray, joints: np.ndarray) -> np.ndarray:
             c = slot_c @ centres + slot_j @ joints
@@ -260,10 +300,21 @@ class PersonRagdoll:
             total = pull_share @ (along[:, None] * chosen_dirs - c) + point_const
             if point_matrix is not None:
                 total += point_matrix @ joints
-            return total
+            return total + upright @ (joints @ horizontal)
 
         self.ragdoll.simulate(forces, s.steps)
         return len(chosen_slots)
+
+    def _upright(self, joints: np.ndarray, hips: np.ndarray) -> bool:
+        """Whether the trunk (hips → neck) is within ``max_trunk_tilt_deg`` of the vertical.
+
+        A folded or fallen ragdoll (pybullet's spine at its 80° flexion limit within three frames,
+        seen on side walks) fits the rays' extent only nearer the camera: the track followed it in,
+        through the camera, and the clip's rest read `run`. No walker or runner leans that far, so
+        such a pose's rays do not move the track; it coasts, and the forces pull the ragdoll up.
+        """
+        trunk = joints[JOINT_INDEX["neck"]] - hips
+        return float(trunk @ self.up) >= self._upright_cos * float(np.sqrt(trunk @ trunk))
 
     def _face_travel(self, hips: np.ndarray, joints: np.ndarray) -> None:
         """Turn the ragdoll toward where its hips travel, once they move faster than a stroll.

@@ -40,8 +40,14 @@ class RagdollParams(BaseModel):
         5, ge=0,
         description="passes of a person's first frame, time frozen, in which the ragdoll takes the rays' pose",
     )
+    max_trunk_tilt: float = Field(
+        60.0, gt=0, le=180, description="trunk tilt (degrees) beyond which a frame's rays do not move the position track"
+    )
     ray_gain: float = Field(900.0, ge=0, description="ray force per metre and kilogram (1/s²)")
     prediction_gain: float = Field(300.0, ge=0, description="point force toward the prediction (1/s²)")
+    upright_gain: float = Field(
+        50.0, ge=0, description="pull of the trunk over the hips, as a torque (1/s²): keeps a gravity-free ragdoll up"
+    )
     ray_sigma: float = Field(0.35, gt=0, description="ray-to-body distance scale, in statures")
     min_score: float = Field(0.01, ge=0, description="reliability × closeness below which a ray is ignored")
     swap_sides: bool = Field(
@@ -107,6 +113,7 @@ class _RagdollNode(Node):
         p: Any = params
         self.settings = ControlSettings(
             steps=p.steps, settle=p.settle, ray_gain=p.ray_gain, prediction_gain=p.prediction_gain,
+            upright_gain=p.upright_gain, max_trunk_tilt_deg=p.max_trunk_tilt,
             ray_sigma=p.ray_sigma, min_score=p.min_score, swap_sides=p.swap_sides,
             neighbours=p.neighbours, fps=p.fps,
             travel_speed=p.travel_speed, max_turn_deg=p.max_turn_deg, sight_scale=p.sight_scale,
