@@ -5,6 +5,10 @@ candidates every 8 px over a 160 × 160 px person region (400 per joint), every 
 within the longest forearm. The brute force runs on a sample of the same pairs (its speed per pair
 does not depend on how many there are) and must give the same counts.
 
+``energy_and_foreground_band`` times the model's evidence of such a limb on a still camera — the
+energy's counts and a foreground's band contrast (widths w and 3w) — as separate calls and as one
+:func:`limb_counts` pass.
+
 Run: ``.venv/bin/python benchmarks/limb_evidence.py [--repeats N]``.
 """
 
@@ -18,7 +22,10 @@ import cv2
 import numpy as np
 
 from plugins.inference.limb_evidence import (
+    Limb,
     MotionPixelSums,
+    limb_band_contrast,
+    limb_counts,
     limb_pixel_counts,
     limb_pixel_counts_brute_force,
 )
@@ -64,6 +71,23 @@ def main() -> None:
     ])
     brute_s = time.perf_counter() - start
 
+    # The model's evidence of a limb with a foreground: the energy's count and the foreground's
+    # band contrast (widths w and 3w), apart and in one shared pass.
+    foreground = scene(rng)
+    energy_sums, foreground_sums = MotionPixelSums.from_mask(mask), MotionPixelSums.from_mask(foreground)
+    apart, shared = [], []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        limb_pixel_counts(energy_sums, grid, grid, args.width, args.max_length)
+        limb_band_contrast(foreground_sums, grid, grid, args.width, args.max_length)
+        apart.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        limb_counts(
+            [(energy_sums, args.width), (foreground_sums, args.width), (foreground_sums, 3.0 * args.width)],
+            [Limb(grid, grid, args.max_length)],
+        )
+        shared.append(time.perf_counter() - start)
+
     all_start = time.perf_counter()
     limb_pixel_counts(MotionPixelSums.from_mask(mask), grid, grid, args.width)
     all_pairs_s = time.perf_counter() - all_start
@@ -75,6 +99,10 @@ def main() -> None:
         "brute_force": {"pairs_timed": len(pick), "pairs_per_s": round(len(pick) / brute_s)},
         "speedup": round((evaluated / fast_s) / (len(pick) / brute_s), 1),
         "identical_on_sample": bool(np.array_equal(fast[ia[pick], ib[pick]], brute)),
+        "energy_and_foreground_band": {
+            "apart_seconds": round(float(np.median(apart)), 4),
+            "one_pass_seconds": round(float(np.median(shared)), 4),
+        },
         "all_pairs_without_length_limit": {
             "pairs": len(grid) ** 2, "seconds": round(all_pairs_s, 3),
             "pairs_per_s": round(len(grid) ** 2 / all_pairs_s),

@@ -10,14 +10,19 @@ The exact definition both counters implement: pixel ``(row r, column c)`` has it
 ``ε =`` :data:`BORDER`; a zero-length limb contains no pixel. Centres on the border itself are thus
 inside, and the two counters' rounding errors (~1e-13 px) cannot split them.
 
-:func:`limb_pixel_counts` evaluates every candidate pair of a limb at once: a rectangle meets each
+:func:`limb_counts` evaluates every candidate pair of a limb at once: a rectangle meets each
 image row (or column, whichever it spans fewer of) in one interval of pixels, counted in O(1) from
-prefix sums along that row, so a pair costs one vectorised step per row it spans.
+prefix sums along that row, so a pair costs one vectorised step per row it spans. The intervals
+are worked out once per shape — pairs whose rectangles differ by an integer translation, as all
+pairs of one offset on a candidate grid do, share them — and once for every image counted (the
+motion energy and the foreground sample the same rectangles).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -28,33 +33,68 @@ BORDER = 1e-9
 on its border (common with integer candidate grids) is inside for both counters alike."""
 
 
+MARGIN = 64
+"""Pixels: how far out of the image a rectangle may reach and be counted without padding the
+prefix sums anew for the call."""
+
+
 @dataclass(frozen=True)
 class MotionPixelSums:
     """Prefix sums of a binary mask along its rows and along its columns (computed once per frame).
 
     ``rows[r, c]`` is the number of set pixels in row ``r`` left of column ``c``; ``columns`` is the
-    same for the transposed mask.
+    same for the transposed mask. Both live in one flat ``table``, each padded by ``margin`` lines
+    of zeros before and after and ``margin`` prefix columns on either side (0 before the line, its
+    total after): a line's count over any columns within the padding is one subtraction.
     """
 
-    rows: np.ndarray
-    columns: np.ndarray
+    table: np.ndarray
+    shape: tuple[int, int]
+    margin: int = MARGIN
 
     @classmethod
-    def from_mask(cls, mask: np.ndarray) -> MotionPixelSums:
+    def from_mask(cls, mask: np.ndarray, margin: int = MARGIN) -> MotionPixelSums:
         binary = np.asarray(mask) != 0
         if binary.ndim != 2:
             raise ValueError(f"expected an H×W mask, got shape {binary.shape}")
+        # A line's count fits in 16 bits for any image narrower than 32768 pixels.
+        dtype = np.int16 if max(binary.shape) < 2**15 else np.int32
+        sums = cls(np.zeros(_table_size(binary.shape, margin), dtype), binary.shape, margin)
+        for block, image in zip(sums._blocks(), (binary, binary.T), strict=True):
+            lines, ends = image.shape[0], image.shape[1] + 1
+            inside = block[margin : margin + lines]
+            np.cumsum(image, axis=1, dtype=dtype, out=inside[:, margin + 1 : margin + ends])
+            inside[:, margin + ends :] = inside[:, margin + ends - 1 : margin + ends]
+        return sums
 
-        def prefix(image: np.ndarray) -> np.ndarray:
-            out = np.zeros((image.shape[0], image.shape[1] + 1), dtype=np.int32)
-            np.cumsum(image, axis=1, dtype=np.int32, out=out[:, 1:])
-            return out
-
-        return cls(rows=prefix(binary), columns=prefix(binary.T))
+    def _blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """The padded row and column prefix sums as 2-D views of ``table``."""
+        height, width = self.shape
+        rows_size = (height + 2 * self.margin) * (width + 1 + 2 * self.margin)
+        return (self.table[:rows_size].reshape(height + 2 * self.margin, -1),
+                self.table[rows_size:].reshape(width + 2 * self.margin, -1))
 
     @property
-    def shape(self) -> tuple[int, int]:
-        return self.rows.shape[0], self.rows.shape[1] - 1
+    def rows(self) -> np.ndarray:
+        block = self._blocks()[0]
+        return block[self.margin : self.margin + self.shape[0], self.margin : self.margin + self.shape[1] + 1]
+
+    @property
+    def columns(self) -> np.ndarray:
+        block = self._blocks()[1]
+        return block[self.margin : self.margin + self.shape[1], self.margin : self.margin + self.shape[0] + 1]
+
+    def padded(self, margin: int) -> MotionPixelSums:
+        """The same sums padded by ``margin`` instead."""
+        if margin == self.margin:
+            return self
+        return MotionPixelSums.from_mask(np.diff(self.rows, axis=1), margin)
+
+
+def _table_size(shape: tuple[int, int], margin: int) -> int:
+    height, width = shape
+    return ((height + 2 * margin) * (width + 1 + 2 * margin)
+            + (width + 2 * margin) * (height + 1 + 2 * margin))
 
 
 def _row_bounds(slope: np.ndarray, cross: np.ndarray, low: float | np.ndarray, high: float | np.ndarray):
@@ -64,8 +104,6 @@ def _row_bounds(slope: np.ndarray, cross: np.ndarray, low: float | np.ndarray, h
     (``slope == 0``; ``cross`` is then ±1, the pair's direction being a unit vector)."""
     flat = slope == 0
     safe = np.where(flat, 1.0, slope)
-    low = np.broadcast_to(low, slope.shape)
-    high = np.broadcast_to(high, slope.shape)
     rising = slope > 0
     first = np.where(flat, -np.inf, np.where(rising, low, high) / safe)
     last = np.where(flat, np.inf, np.where(rising, high, low) / safe)
@@ -76,58 +114,276 @@ def _row_bounds(slope: np.ndarray, cross: np.ndarray, low: float | np.ndarray, h
     return first, last, step, dy_lo, dy_hi
 
 
-def _count_by_rows(prefix: np.ndarray, a: np.ndarray, b: np.ndarray, half_width: float) -> np.ndarray:
-    """Pixels inside each rectangle ``a[p] → b[p]`` (P×2, x along a row, y the row), summing one
-    row interval at a time from the row prefix sums ``prefix`` (H×(W+1))."""
-    height, width = prefix.shape[0], prefix.shape[1] - 1
+@dataclass(frozen=True)
+class _Shapes:
+    """Rectangles in their scan frame (x along the scanned lines, y across them), each placed at
+    the fractional part ``origin`` of its start: lines and columns are relative to the start's
+    integer part, so that every pair with the same shape and fraction shares them."""
+
+    # (first, last, step) of _row_bounds, first and last shifted by the origin's x, for
+    # 0 ≤ (p − a)·u ≤ length and for |(p − a)·n| ≤ w / 2.
+    along: tuple[np.ndarray, np.ndarray, np.ndarray]
+    across: tuple[np.ndarray, np.ndarray, np.ndarray]
+    origin_y: np.ndarray
+    columns: tuple[np.ndarray, np.ndarray]  # the bounding box's columns, a pixel wider
+    first_line: np.ndarray
+    n_lines: np.ndarray
+
+    @classmethod
+    def of(cls, origin: np.ndarray, delta: np.ndarray, half_width: np.ndarray) -> _Shapes:
+        length = np.hypot(delta[:, 0], delta[:, 1])
+        ux, uy = delta[:, 0] / length, delta[:, 1] / length
+        nx, ny = -uy, ux
+        # A line at offset dy from a meets the rectangle where 0 ≤ ux·dx + uy·dy ≤ length and
+        # |nx·dx + ny·dy| ≤ w/2: two intervals of dx, linear in dy, whose intersection is counted.
+        half_width = half_width + BORDER
+        along = _row_bounds(ux, uy, -BORDER, length + BORDER)
+        across = _row_bounds(nx, ny, -half_width, half_width)
+        extent_x = np.abs(ux) * (length + 2 * BORDER) + np.abs(nx) * 2.0 * half_width
+        extent_y = np.abs(uy) * (length + 2 * BORDER) + np.abs(ny) * 2.0 * half_width
+        centre = origin + delta / 2.0
+        top = np.maximum(np.maximum(centre[:, 1] - extent_y / 2.0, origin[:, 1] + along[3]),
+                         origin[:, 1] + across[3])
+        bottom = np.minimum(np.minimum(centre[:, 1] + extent_y / 2.0, origin[:, 1] + along[4]),
+                            origin[:, 1] + across[4])
+        first_line = np.ceil(top).astype(np.int64)
+        n_lines = np.maximum(np.floor(bottom).astype(np.int64) - first_line + 1, 0)
+        # A pixel inside is inside the bounding box: bounding the intervals by it (a pixel wider)
+        # changes no count and tames a near-flat constraint's huge values.
+        columns = (np.floor(centre[:, 0] - extent_x / 2.0) - 1.0, np.ceil(centre[:, 0] + extent_x / 2.0) + 1.0)
+        x0 = origin[:, 0]
+        return cls(
+            (along[0] + x0, along[1] + x0, along[2]), (across[0] + x0, across[1] + x0, across[2]),
+            origin[:, 1], columns, first_line, n_lines,
+        )
+
+    def offsets(self, shapes: np.ndarray, span: int, stride: np.ndarray) -> np.ndarray:
+        """Per line ``first_line + i`` (``i < span``) of each shape of ``shapes``, the ends of the
+        columns ``[lo, hi)`` inside as offsets ``line · stride + column`` from the start's integer
+        line and column, ``2 × span × len(shapes)``; a line that meets none (past the shape's own
+        lines included) has both at 0."""
+        lines = self.first_line[shapes] + np.arange(span)[:, None]
+        dy = lines - self.origin_y[shapes]
+        along_step = dy * self.along[2][shapes]
+        across_step = dy * self.across[2][shapes]
+        lo = np.maximum(self.along[0][shapes] + along_step, self.across[0][shapes] + across_step)
+        np.maximum(lo, self.columns[0][shapes], out=lo)
+        hi = np.minimum(self.along[1][shapes] + along_step, self.across[1][shapes] + across_step)
+        np.minimum(hi, self.columns[1][shapes], out=hi)
+        np.ceil(lo, out=lo)
+        np.floor(hi, out=hi)
+        hi += 1.0
+        empty = (hi <= lo) | (lines >= (self.first_line + self.n_lines)[shapes])
+        line_start = lines * stride
+        out = np.empty((2, span, len(shapes)), dtype=np.int64)
+        out[0] = np.where(empty, 0.0, lo + line_start)
+        out[1] = np.where(empty, 0.0, hi + line_start)
+        return out
+
+
+def _fraction_classes(points: np.ndarray) -> np.ndarray:
+    """Index of each point's fractional part among the distinct ones."""
+    fraction = np.ascontiguousarray(points - np.floor(points))
+    _, classes = np.unique(fraction.view(np.complex128).ravel(), return_inverse=True)
+    return classes
+
+
+def _shape_groups(
+    a: np.ndarray, b: np.ndarray, a_class: np.ndarray, b_class: np.ndarray, width_index: np.ndarray,
+    distinct: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Group pairs whose rectangle is the same up to an integer translation: the same width, the
+    same fractional part of the start (``a_class``) and of the end (``b_class``) and the same
+    integer offset, hence bit-identical ``b − a``. Returns a pair of each group and each pair's
+    group; each pair is its own group when the starts' and the ends' fractions are ``distinct``
+    (detected candidates)."""
+    if distinct:
+        return np.arange(len(a)), np.arange(len(a))
+    offset = np.floor(b) - np.floor(a)
+    low = offset.min(axis=0)
+    spread = (offset.max(axis=0) - low + 1).astype(np.int64)
+    sizes = [int(width_index.max()) + 1, int(a_class.max()) + 1, int(b_class.max()) + 1, *spread]
+    n_keys = float(np.prod(np.array(sizes, dtype=np.float64)))
+    if n_keys >= 2**62:
+        return np.arange(len(a)), np.arange(len(a))
+    cell = (offset - low).astype(np.int64)
+    key = (((width_index * sizes[1] + a_class) * sizes[2] + b_class) * sizes[3] + cell[:, 0]) * sizes[4] + cell[:, 1]
+    if n_keys > 8 * len(a):
+        _, member, group = np.unique(key, return_index=True, return_inverse=True)
+        return member, group
+    # Few possible keys (a regular grid of candidates): number them without sorting.
+    used = np.zeros(int(n_keys), dtype=bool)
+    used[key] = True
+    group = (np.cumsum(used) - 1)[key]
+    member = np.empty(int(group.max()) + 1, dtype=np.int64)
+    member[group] = np.arange(len(a))
+    return member, group
+
+
+def _span_chunks(spans: np.ndarray, weights: np.ndarray):
+    """``(start, stop, span)`` of consecutive runs of ``spans`` (sorted ascending) with ``weights``
+    pairs each: a run's padded block (its pairs × its longest span) stays in cache, and its spans
+    differ little (a run of at least :data:`_MIN_RUN` pairs keeps the calls few)."""
+    total = np.cumsum(weights)
+    start = 0
+    while start < len(spans):
+        done = total[start - 1] if start else 0
+        padded = (total[start:] - done) * spans[start:]
+        fits = start + max(1, int(np.searchsorted(padded, _CHUNK_ELEMENTS, "right")))
+        alike = int(np.searchsorted(spans, _SPAN_SPREAD * spans[start] + 2, "right"))
+        enough = int(np.searchsorted(total, done + _MIN_RUN, "left")) + 1
+        stop = min(fits, max(alike, enough), len(spans))
+        yield start, stop, int(spans[stop - 1])
+        start = stop
+
+
+_MIN_RUN = 256
+_SPAN_SPREAD = 1.25
+
+
+def _count_pairs(
+    images: list[MotionPixelSums], layers: list[tuple[int, int]], half_widths: np.ndarray,
+    a: np.ndarray, b: np.ndarray, a_class: np.ndarray, b_class: np.ndarray, distinct: bool,
+) -> np.ndarray:
+    """Pixels inside each rectangle ``a[p] → b[p]`` (P×2) per layer ``(image, half width)``
+    (indices into ``images`` and ``half_widths``), ``len(layers) × P``; ``a_class``, ``b_class``
+    and ``distinct`` as :func:`_shape_groups` takes them.
+
+    Each pair scans whichever of rows or columns it spans fewer of (the columns are the rows of
+    the transposed image, the pair mirrored with it). The lines' intervals are found once per
+    shape (:func:`_shape_groups`) as offsets into the padded prefix sums (:class:`MotionPixelSums`);
+    a pair's count in each image of that width is then the sum of two gathers at its start's own
+    offset."""
+    height, width = images[0].shape
+    n_pairs = len(a)
+    width_index = np.repeat(np.arange(len(half_widths)), n_pairs)
+    half_width = half_widths[width_index]
+    a, b = np.tile(a, (len(half_widths), 1)), np.tile(b, (len(half_widths), 1))
     delta = b - a
     length = np.hypot(delta[:, 0], delta[:, 1])
-    ux, uy = delta[:, 0] / length, delta[:, 1] / length
-    nx, ny = -uy, ux
-    # A row at offset dy from a meets the rectangle where 0 ≤ ux·dx + uy·dy ≤ length and
-    # |nx·dx + ny·dy| ≤ w/2: two intervals of dx, linear in dy, whose intersection is counted.
-    half_width = half_width + BORDER
-    along = _row_bounds(ux, uy, -BORDER, length + BORDER)
-    across = _row_bounds(nx, ny, -half_width, half_width)
-    extent_y = np.abs(uy) * (length + 2 * BORDER) + np.abs(ny) * 2.0 * half_width
-    centre_y = a[:, 1] + delta[:, 1] / 2.0
-    top = np.maximum.reduce([centre_y - extent_y / 2.0, a[:, 1] + along[3], a[:, 1] + across[3]])
-    bottom = np.minimum.reduce([centre_y + extent_y / 2.0, a[:, 1] + along[4], a[:, 1] + across[4]])
-    first_row = np.clip(np.ceil(top), 0, height - 1).astype(np.int64)
-    last_row = np.clip(np.floor(bottom), -1, height - 1).astype(np.int64)
-    n_rows = last_row - first_row + 1
-    counts = np.zeros(len(a), dtype=np.int64)
-    order = np.argsort(n_rows, kind="stable")
-    flat_prefix = prefix.ravel()
-    start = 0
-    while start < len(order):
-        # Pairs sorted by the rows they span and chunked, so that the padded (pairs × rows) block
-        # stays in cache and wastes little on short rectangles.
-        probe = int(n_rows[order[min(len(order) - 1, start + 63)]])
-        stop = min(len(order), start + max(64, _CHUNK_ELEMENTS // max(probe, 1)))
-        chunk = order[start:stop]
-        start = stop
-        span = int(n_rows[chunk[-1]])
-        if span <= 0:
-            continue
-        rows = first_row[chunk, None] + np.arange(span)[None, :]
-        dy = rows - a[chunk, 1, None]
-        x0 = a[chunk, 0, None]
-        lo = np.maximum(along[0][chunk, None] + dy * along[2][chunk, None],
-                        across[0][chunk, None] + dy * across[2][chunk, None])
-        hi = np.minimum(along[1][chunk, None] + dy * along[2][chunk, None],
-                        across[1][chunk, None] + dy * across[2][chunk, None])
-        lo += x0
-        hi += x0
-        col_lo = np.ceil(np.clip(lo, 0, width, out=lo), out=lo).astype(np.int64)
-        col_hi = np.floor(np.clip(hi, -1, width - 1, out=hi), out=hi).astype(np.int64) + 1
-        # Rows past a pair's last row (padding, or beyond a flat constraint's band) count nothing.
-        valid = (rows <= last_row[chunk, None]) & (col_hi > col_lo)
-        base = np.minimum(rows, height - 1) * (width + 1)
-        row_counts = flat_prefix[base + np.where(valid, col_hi, 0)]
-        row_counts -= flat_prefix[base + np.where(valid, col_lo, 0)]
-        counts[chunk] = row_counts.sum(axis=1)
+    rows_spanned = np.abs(delta[:, 1]) + 2.0 * half_width * np.abs(delta[:, 0]) / length
+    columns_spanned = np.abs(delta[:, 0]) + 2.0 * half_width * np.abs(delta[:, 1]) / length
+    by_columns = rows_spanned > columns_spanned
+    scan_a = np.where(by_columns[:, None], a[:, ::-1], a)
+    whole = np.floor(scan_a).astype(np.int64)
+    first, group = _shape_groups(a, b, np.tile(a_class, len(half_widths)),
+                                 np.tile(b_class, len(half_widths)), width_index, distinct)
+    shapes = _Shapes.of(
+        scan_a[first] - whole[first],
+        np.where(by_columns[first, None], delta[first, ::-1], delta[first]),
+        half_width[first],
+    )
+    # Pad the tables as far as the pairs' starts (where a line that meets nothing reads) and
+    # rectangles reach out of the image: lines 0 … n_lines − 1, column ends 0 … ends.
+    n_lines, ends = np.where(by_columns, width, height), np.where(by_columns, height, width)
+    first_line = whole[:, 1] + shapes.first_line[group]
+    margin = max([image.margin for image in images] + [int(reach.max()) for reach in (
+        -whole[:, 1], whole[:, 1] - (n_lines - 1), -whole[:, 0], whole[:, 0] - ends,
+        -first_line, first_line + shapes.n_lines[group] - n_lines,
+        -(whole[:, 0] + shapes.columns[0][group]), whole[:, 0] + shapes.columns[1][group] + 1 - ends,
+    )])
+    tables = [image.padded(margin).table for image in images]
+    stride = np.where(by_columns, height + 1, width + 1) + 2 * margin
+    base = (np.where(by_columns, (height + 2 * margin) * (width + 1 + 2 * margin), 0)
+            + (whole[:, 1] + margin) * stride + whole[:, 0] + margin)
+    counts = np.zeros((len(layers), n_pairs), dtype=np.int64)
+    # A rectangle holds at most every pixel: summed in 32 bits where that cannot overflow (twice
+    # as fast as numpy's default 64).
+    total_dtype = np.int32 if height * width < 2**31 else np.int64
+    # Shapes by width, then span; each shape's pairs together in the same order, so that a run
+    # of shapes is a run of pairs.
+    shape_width = width_index[first]
+    shape_order = np.lexsort((shapes.n_lines, shape_width))
+    rank = np.empty_like(shape_order)
+    rank[shape_order] = np.arange(len(shape_order))
+    # Stable sorts of 16-bit keys are radix sorts: linear in the pairs.
+    pair_order = np.argsort(rank[group].astype(np.int16 if len(rank) < 2**15 else np.int64), kind="stable")
+    pairs_per_shape = np.bincount(group, minlength=len(first))[shape_order]
+    pair_bounds = np.concatenate([[0], np.cumsum(pairs_per_shape)])
+    width_bounds = np.searchsorted(shape_width[shape_order], np.arange(len(half_widths) + 1))
+    for w in range(len(half_widths)):
+        low, high = width_bounds[w], width_bounds[w + 1]
+        mine = [(k, tables[image]) for k, (image, layer_width) in enumerate(layers) if layer_width == w]
+        for start, stop, span in _span_chunks(shapes.n_lines[shape_order[low:high]], pairs_per_shape[low:high]):
+            start, stop = start + low, stop + low
+            if span <= 0:
+                continue
+            chunk = shape_order[start:stop]
+            offsets = shapes.offsets(chunk, span, stride[first[chunk]])
+            pairs = pair_order[pair_bounds[start] : pair_bounds[stop]]
+            if len(pairs) > len(chunk):
+                offsets = offsets[:, :, rank[group[pairs]] - start]
+            offsets += base[pairs]
+            for k, table in mine:
+                counts[k, pairs - w * n_pairs] = (table[offsets[1]] - table[offsets[0]]).sum(axis=0, dtype=total_dtype)
     return counts
+
+
+class Limb(NamedTuple):
+    """The candidate pairs of one limb: every ``Ka × 2`` start (``x, y``) with every ``Kb × 2``
+    end, those farther apart than ``max_length`` left out (no limb is that long)."""
+
+    starts: np.ndarray
+    ends: np.ndarray
+    max_length: float = np.inf
+
+
+def limb_counts(
+    layers: Sequence[tuple[MotionPixelSums | np.ndarray, float]], limbs: Sequence[Limb]
+) -> list[np.ndarray]:
+    """Set pixels of each layer's image in its rectangles of its width, for every candidate pair of
+    each limb: per limb, ``len(layers) × Ka × Kb`` int64 counts by the exact definition of the
+    module docstring (0 for pairs left out).
+
+    One pass for them all: the layers of one width share the rectangles' geometry, so that one
+    image more (the motion energy and a foreground sample the same limbs) costs two gathers a
+    line, and the widths and limbs share the set-up. Images must have one size; a layer's image
+    is the same object as another's to share its prefix sums."""
+    images: list[MotionPixelSums] = []
+    image_of: dict[int, int] = {}
+    widths: list[float] = []
+    layer_index = []
+    for image, layer_width in layers:
+        if id(image) not in image_of:
+            image_of[id(image)] = len(images)
+            images.append(image if isinstance(image, MotionPixelSums) else MotionPixelSums.from_mask(image))
+        if layer_width not in widths:
+            widths.append(layer_width)
+        layer_index.append((image_of[id(image)], widths.index(layer_width)))
+    if len({image.shape for image in images}) > 1:
+        raise ValueError(f"images of different sizes: {[image.shape for image in images]}")
+    starts = [np.asarray(limb.starts, dtype=np.float64).reshape(-1, 2) for limb in limbs]
+    ends = [np.asarray(limb.ends, dtype=np.float64).reshape(-1, 2) for limb in limbs]
+    # Each limb's pairs, as indices into all limbs' starts and ends.
+    first_start = np.cumsum([0] + [len(points) for points in starts])
+    first_end = np.cumsum([0] + [len(points) for points in ends])
+    pairs, ia, ib = [], [], []
+    for k, limb in enumerate(limbs):
+        delta = ends[k][None, :, :] - starts[k][:, None, :]
+        length = np.hypot(delta[..., 0], delta[..., 1])
+        kept = np.flatnonzero((length > 0) & (length <= limb.max_length))
+        i, j = np.divmod(kept, len(ends[k]))
+        pairs.append(kept)
+        ia.append(i + first_start[k])
+        ib.append(j + first_end[k])
+    all_starts, all_ends = np.concatenate(starts), np.concatenate(ends)
+    a_index, b_index = np.concatenate(ia), np.concatenate(ib)
+    values = np.zeros((len(layers), 0), dtype=np.int64)
+    if len(a_index):
+        start_class, end_class = _fraction_classes(all_starts), _fraction_classes(all_ends)
+        distinct = start_class.max() + 1 == len(all_starts) and end_class.max() + 1 == len(all_ends)
+        values = _count_pairs(
+            images, layer_index, np.asarray(widths, dtype=np.float64) / 2.0,
+            all_starts[a_index], all_ends[b_index], start_class[a_index], end_class[b_index],
+            bool(distinct),
+        )
+    out, done = [], 0
+    for k, kept in enumerate(pairs):
+        counts = np.zeros((len(layers), len(starts[k]) * len(ends[k])), dtype=np.int64)
+        counts[:, kept] = values[:, done : done + len(kept)]
+        done += len(kept)
+        out.append(counts.reshape(len(layers), len(starts[k]), len(ends[k])))
+    return out
 
 
 def limb_pixel_counts(
@@ -163,37 +419,7 @@ def limb_pixel_counts(
     >>> limb_pixel_counts(mask, np.array([[10.0, 4.0]]), np.array([[10.0, 16.0]]), width=3.0)
     array([[30]])
     """
-    if not isinstance(sums, MotionPixelSums):
-        sums = MotionPixelSums.from_mask(sums)
-    a_points = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
-    b_points = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
-    counts = np.zeros((len(a_points), len(b_points)), dtype=np.int64)
-    if counts.size == 0:
-        return counts
-    delta = b_points[None, :, :] - a_points[:, None, :]
-    length = np.hypot(delta[..., 0], delta[..., 1])
-    ia, ib = np.nonzero((length > 0) & (length <= max_length))
-    if len(ia) == 0:
-        return counts
-    a, b = a_points[ia], b_points[ib]
-    d = b - a
-    pair_length = length[ia, ib]
-    # Scan whichever of rows or columns the rectangle spans fewer of.
-    rows_spanned = np.abs(d[:, 1]) + width * np.abs(d[:, 0]) / pair_length
-    columns_spanned = np.abs(d[:, 0]) + width * np.abs(d[:, 1]) / pair_length
-    along_rows = rows_spanned <= columns_spanned
-    half_width = width / 2.0
-    by_rows, by_columns = np.nonzero(along_rows)[0], np.nonzero(~along_rows)[0]
-    values = np.zeros(len(ia), dtype=np.int64)
-    if len(by_rows):
-        values[by_rows] = _count_by_rows(sums.rows, a[by_rows], b[by_rows], half_width)
-    if len(by_columns):
-        # The transposed mask turns columns into rows; swapping x and y mirrors the rectangle with it.
-        values[by_columns] = _count_by_rows(
-            sums.columns, a[by_columns][:, ::-1], b[by_columns][:, ::-1], half_width
-        )
-    counts[ia, ib] = values
-    return counts
+    return limb_counts([(sums, width)], [Limb(starts, ends, max_length)])[0][0]
 
 
 def limb_band_contrast(
@@ -206,10 +432,13 @@ def limb_band_contrast(
     """Set pixels inside each limb rectangle less those in the two flanking strips of its width
     on either side, per the limb's area: a limb is a band of the mask, a torso a blob that fills the
     flanks as well. ``Ka × Kb`` floats; pairs longer than ``max_length`` give 0."""
-    if not isinstance(sums, MotionPixelSums):
-        sums = MotionPixelSums.from_mask(sums)
-    inside = limb_pixel_counts(sums, starts, ends, width, max_length)
-    with_flanks = limb_pixel_counts(sums, starts, ends, 3.0 * width, max_length)
+    inside, with_flanks = limb_counts([(sums, width), (sums, 3.0 * width)], [Limb(starts, ends, max_length)])[0]
+    return band_contrast(inside, with_flanks)
+
+
+def band_contrast(inside: np.ndarray, with_flanks: np.ndarray) -> np.ndarray:
+    """:func:`limb_band_contrast` from the counts in the limb's rectangle and in the one three
+    times as wide."""
     return inside - (with_flanks - inside) / 2.0
 
 

@@ -32,8 +32,10 @@ from plugins.inference.bp import (
     scaled_table,
 )
 from plugins.inference.limb_evidence import (
+    Limb,
     MotionPixelSums,
-    limb_band_contrast,
+    band_contrast,
+    limb_counts,
     limb_pixel_counts,
     log_limb_likelihood,
 )
@@ -150,30 +152,27 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
     each wrist candidate by whether it is a hand, and each pair of wrists by their separation."""
     unit = observation.person.unit
     width = params.limb_width * unit
-    log_upper, log_lower, log_hand = {}, {}, {}
+    # Every limb of the frame in one pass; the foreground's rectangles of the limb width are the
+    # energy's, and its band contrast also needs those three times as wide.
+    layers = [(observation.energy, width)]
+    with_foreground = observation.foreground is not None and params.foreground_weight > 0
+    if with_foreground:
+        layers += [(observation.foreground, width), (observation.foreground, 3.0 * width)]
+    limbs, log_hand = {}, {}
     for side in SIDES:
         elbows, wrists = observation.candidates[f"elbow_{side}"], observation.candidates[f"wrist_{side}"]
+        limbs["upper", side] = Limb(observation.shoulders[side][:1], elbows, params.max_upper_arm * unit)
+        limbs["lower", side] = Limb(elbows, wrists, params.max_lower_arm * unit)
         hands = observation.hands.get(f"wrist_{side}", np.zeros(len(wrists), dtype=bool))
         log_hand[side] = params.wrist_skin * hands.astype(np.float64)
-        upper = limb_pixel_counts(
-            observation.energy, observation.shoulders[side][:1], elbows, width,
-            params.max_upper_arm * unit,
-        )[0]
-        lower = limb_pixel_counts(
-            observation.energy, elbows, wrists, width, params.max_lower_arm * unit
-        )
-        log_upper[side] = _log_likelihood(upper, unit, params)
-        log_lower[side] = _log_likelihood(lower, unit, params)
-        if observation.foreground is not None and params.foreground_weight > 0:
-            upper_band = limb_band_contrast(
-                observation.foreground, observation.shoulders[side][:1], elbows, width,
-                params.max_upper_arm * unit,
-            )[0]
-            lower_band = limb_band_contrast(
-                observation.foreground, elbows, wrists, width, params.max_lower_arm * unit
-            )
-            log_upper[side] = log_upper[side] + _foreground_log_likelihood(upper_band, unit, params)
-            log_lower[side] = log_lower[side] + _foreground_log_likelihood(lower_band, unit, params)
+    log_limb = {}
+    for key, counts in zip(limbs, limb_counts(layers, list(limbs.values())), strict=True):
+        log_limb[key] = _log_likelihood(counts[0], unit, params)
+        if with_foreground:
+            contrast = band_contrast(counts[1], counts[2])
+            log_limb[key] = log_limb[key] + _foreground_log_likelihood(contrast, unit, params)
+    log_upper = {side: log_limb["upper", side][0] for side in SIDES}
+    log_lower = {side: log_limb["lower", side] for side in SIDES}
     gap = np.linalg.norm(
         observation.candidates["wrist_l"][:, None] - observation.candidates["wrist_r"][None], axis=2
     )

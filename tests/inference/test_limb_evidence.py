@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from plugins.inference.limb_evidence import (
+    Limb,
     MotionPixelSums,
+    band_contrast,
     limb_band_contrast,
+    limb_counts,
     limb_pixel_counts,
     limb_pixel_counts_brute_force,
     log_limb_likelihood,
@@ -40,6 +43,53 @@ def test_fast_equals_brute_force_on_an_integer_candidate_grid(width):
     # included) × rows 4..12.
     full = np.ones((30, 30), np.uint8)
     assert limb_pixel_counts(full, [[20.0, 4.0]], [[20.0, 12.0]], 4.0)[0, 0] == 5 * 9
+
+
+@pytest.mark.parametrize("fraction", [(0.0, 0.0), (0.5, 0.5), (0.25, 0.75)])
+def test_shapes_shared_by_a_shifted_grid_count_as_the_brute_force(fraction):
+    # On a grid every pair of one offset has the same rectangle up to an integer shift: the
+    # intervals worked out once for it must count each pair as the brute force does, at every
+    # fractional placement, next to the image's borders and across them.
+    rng = np.random.default_rng(7)
+    mask = (rng.random((40, 56)) < 0.5).astype(np.uint8)
+    xs, ys = np.meshgrid(np.arange(-4, 60, 6), np.arange(-4, 44, 6))
+    grid = np.stack([xs.ravel(), ys.ravel()], 1) + np.asarray(fraction)
+    fast = limb_pixel_counts(mask, grid, grid, 5.0, max_length=20.0)
+    np.testing.assert_array_equal(fast, limb_pixel_counts_brute_force(mask, grid, grid, 5.0, 20.0))
+
+
+def test_rectangles_far_out_of_the_image_pad_for_the_call():
+    rng = np.random.default_rng(8)
+    mask = (rng.random((30, 40)) < 0.5).astype(np.uint8)
+    # Starts beyond the prefix sums' margin, limbs reaching back into the image.
+    starts = np.array([[-100.0, 10.0], [20.0, 140.0], [150.5, -90.25]])
+    ends = np.array([[25.0, 12.0], [18.0, 5.0], [30.0, 20.0]])
+    sums = MotionPixelSums.from_mask(mask, margin=4)
+    fast = limb_pixel_counts(sums, starts, ends, 6.0)
+    np.testing.assert_array_equal(fast, limb_pixel_counts_brute_force(mask, starts, ends, 6.0))
+    assert fast.max() > 0
+    np.testing.assert_array_equal(sums.rows, MotionPixelSums.from_mask(mask).rows)
+
+
+def test_several_limbs_and_layers_in_one_pass_equal_one_at_a_time():
+    rng = np.random.default_rng(9)
+    energy, foreground = ((rng.random((48, 64)) < p).astype(np.uint8) for p in (0.2, 0.6))
+    shoulder, elbows, wrists = rng.uniform(0, 48, (1, 2)), rng.uniform(0, 64, (12, 2)), rng.uniform(0, 48, (15, 2))
+    # Rounded points share shapes across pairs.
+    limbs = [Limb(shoulder, elbows, 25.0), Limb(elbows, wrists, 30.0), Limb(np.round(elbows), np.round(wrists))]
+    layers = [(energy, 4.0), (foreground, 4.0), (foreground, 12.0)]
+    counts = limb_counts(layers, limbs)
+    assert [c.shape for c in counts] == [(3, 1, 12), (3, 12, 15), (3, 12, 15)]
+    for limb, limb_count in zip(limbs, counts, strict=True):
+        for layer, (image, width) in zip(limb_count, layers, strict=True):
+            np.testing.assert_array_equal(
+                layer, limb_pixel_counts_brute_force(image, limb.starts, limb.ends, width, limb.max_length)
+            )
+    np.testing.assert_array_equal(
+        band_contrast(counts[1][1], counts[1][2]),
+        limb_band_contrast(foreground, elbows, wrists, 4.0, max_length=30.0),
+    )
+    assert [c.shape for c in limb_counts([(energy, 4.0)], [Limb(elbows[:0], wrists)])] == [(1, 0, 15)]
 
 
 def test_short_limbs_with_a_length_limit():
