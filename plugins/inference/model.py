@@ -36,7 +36,6 @@ from plugins.inference.limb_evidence import (
     MotionPixelSums,
     band_contrast,
     limb_counts,
-    limb_pixel_counts,
     log_limb_likelihood,
 )
 from plugins.inference.priors import ArmPriors, PersonFrame
@@ -330,17 +329,16 @@ def refine_shoulders(
     candidate whose upper arm to that elbow has the most likely evidence times prior, times the
     girdle hypothesis' own prior score — a wrong elbow must not drag a sound girdle along."""
     obs, person, params = evidence.observation, evidence.person, evidence.params
-    refined = {}
-    for side in SIDES:
-        shoulders = obs.shoulders[side]
-        elbow = np.asarray(elbows[side], dtype=np.float64).reshape(1, 2)
-        if len(shoulders) == 1:
-            refined[side] = shoulders[0]
-            continue
-        counts = limb_pixel_counts(
-            obs.energy, shoulders, elbow, params.limb_width * person.unit,
-            params.max_upper_arm * person.unit,
-        )[:, 0]
+    refined = {side: obs.shoulders[side][0] for side in SIDES if len(obs.shoulders[side]) == 1}
+    open_sides = [side for side in SIDES if side not in refined]
+    arm = {side: np.asarray(elbows[side], dtype=np.float64).reshape(1, 2) for side in open_sides}
+    # Both sides' upper arms in one count: each call has a fixed cost that two tiny ones pay twice.
+    upper_arms = limb_counts(
+        [(obs.energy, params.limb_width * person.unit)],
+        [Limb(obs.shoulders[side], arm[side], params.max_upper_arm * person.unit) for side in open_sides],
+    ) if open_sides else []
+    for side, counts in zip(open_sides, upper_arms, strict=True):
+        shoulders, elbow, counts = obs.shoulders[side], arm[side], counts[0, :, 0]
         prior = priors.log_pair(
             (f"shoulder_{side}", f"elbow_{side}"), person.normalise(shoulders), person.normalise(elbow)
         )[:, 0]
