@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -332,7 +332,3 @@ def library_clips(names: Iterable[str] | None = None, actions: Iterable[str] | N
         raise ValueError(f"no motion-capture clip has an action in {sorted(wanted or [])}")
     return clips
 
-
-def clips_from_arrays(arrays: Mapping[str, tuple[np.ndarray, float, str]]) -> list[Clip]:
-    """Clips from ``{name: (joints (T, 15, 3), frame_time, action)}``."""
-    return [Clip(name, np.asarray(j, dtype=np.float64), float(ft), a) for name, (j, ft, a) in arrays.items()]
