@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import cv2
 import pytest
@@ -12,13 +11,14 @@ from plugins.messages import Pose2D
 from plugins.metrics import Pose2DAccuracy
 from plugins.metrics.keypoints import COCO17, keypoints_to_poses
 from tests.compare.recorded import write_recording
+from tests.conftest import SHARED_DATA
 from workbench import InputError
 from workbench.cli import main
 from workbench.compare import compare
 from workbench.recording import Recording
 from workbench.report import write_report
 
-POSE_1 = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "tfjs-models"
+POSE_1 = SHARED_DATA / "real" / "tfjs-models"
 
 
 def coco_triples(shift: float = 0.0, v: int = 2) -> list[float]:

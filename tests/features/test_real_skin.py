@@ -12,10 +12,10 @@ from plugins.features.face import FaceTracker, FaceTrackParams
 from plugins.features.skin import Skin
 from plugins.messages import Frame
 from plugins.messages.features import Faces, SkinBlob
+from tests.conftest import SHARED_DATA
 from workbench import Context
 
-ROOT = Path(__file__).resolve().parents[2]
-REAL = ROOT.parent / "shared" / "data" / "real" / "tfjs-models"
+REAL = SHARED_DATA / "real" / "tfjs-models"
 
 
 def require(name: str) -> Path:
