@@ -3,6 +3,12 @@
 "Theoretically, these states can be obtained by uniformly sampling the space of interest": the
 paper calls its detected candidates a speed-up that costs accuracy; this is the other side of that
 comparison, interchangeable with ``candidates.detected`` in a spec.
+
+The space of interest is where the arm can reach: both shoulders grown by the arm's reach, a box
+whose grid serves both wrists; an elbow's is the part of that grid within an upper arm, and the
+girdle's error, of its own shoulder (an elbow farther away is no elbow). The elbows' discs hold
+fewer than half the box's points, and the network's tables and limb counts grow with the
+product of an elbow's and a wrist's state counts.
 """
 
 from __future__ import annotations
@@ -12,7 +18,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from plugins.candidates.detected import CANDIDATE_JOINTS, SIDES, chosen_view, joint_candidates
+from plugins.candidates.detected import SIDES, chosen_view, empty_candidates, joint_candidates
 from plugins.candidates.girdle import Girdle, face_girdle
 from plugins.messages import Candidates, Frame, ViewLabel
 from plugins.messages.candidates import HAND_SCORE
@@ -43,6 +49,11 @@ def grid_points(box: tuple[int, int, int, int], step: int) -> np.ndarray:
     return np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float32)
 
 
+def within_reach(points: np.ndarray, centre: np.ndarray, reach: float) -> np.ndarray:
+    """The ``points`` (K×2) no farther than ``reach`` px from ``centre``."""
+    return points[np.hypot(*(points - centre).T) <= reach]
+
+
 def hand_scores(points: np.ndarray, blobs: list[SkinBlob], step: float) -> np.ndarray:
     """Wrist scores of grid points: :data:`HAND_SCORE` + the blob's skin likelihood for a point
     within half a grid step (per axis) of a skin blob's box — so every blob has at least one — and
@@ -57,11 +68,22 @@ def hand_scores(points: np.ndarray, blobs: list[SkinBlob], step: float) -> np.nd
     return scores
 
 
+ELBOW_REACH = 2.2
+"""Upper arms: how far from the face's assumed shoulder a true elbow may lie — its upper arm and
+the girdle's error. On the training clips' frames whose assumed shoulder is within 0.5 upper arms
+of the truth, every elbow is within 2.2 (notes/paper000_inference.md, session 4)."""
+
+
 class UniformParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     step: int = Field(8, ge=1, description="grid spacing, pixels")
-    roi: Literal["reach", "frame"] = Field("reach", description="arm's reach about the girdle, or the whole frame")
+    roi: Literal["reach", "frame"] = Field(
+        "reach", description="the arms' reach about the girdle (elbows: their own), or the whole frame"
+    )
     reach_of_upper_arm: float = Field(2.6, gt=0, description="reach of the arm in upper-arm lengths")
+    elbow_reach_of_upper_arm: float = Field(
+        ELBOW_REACH, gt=0, description="elbows within this × upper arm of their shoulder"
+    )
     view: str = Field("auto", pattern="^(auto|front|left|right)$", description="girdle view; auto = the face's")
 
 
@@ -90,23 +112,22 @@ class UniformCandidates(Node):
     ) -> dict[str, Candidates]:
         p = self.params
         height, width = image.image.shape[:2]
-        joints = {}
+        if not faces.faces:
+            return {"candidates": empty_candidates("uniform")}
+        girdle = face_girdle(faces.faces[0], chosen_view(p.view, view))
         box = (0, 0, width - 1, height - 1)
-        if faces.faces:
-            girdle = face_girdle(faces.faces[0], chosen_view(p.view, view))
-            for side in SIDES:
-                joints[f"shoulder_{side}"] = joint_candidates(girdle.shoulder(side)[None], np.ones(1))
+        if p.roi == "reach":
+            box = region_of_interest(girdle, p.reach_of_upper_arm, (width, height))
+        lattice = grid_points(box, p.step)
+        hands = hand_scores(lattice, blobs.blobs, p.step) if blobs is not None else np.ones(len(lattice))
+        wrists = joint_candidates(lattice, hands)
+        joints = {}
+        for side in SIDES:
+            shoulder = girdle.shoulder(side)
+            joints[f"shoulder_{side}"] = joint_candidates(shoulder[None], np.ones(1))
+            elbows = lattice
             if p.roi == "reach":
-                box = region_of_interest(girdle, p.reach_of_upper_arm, (width, height))
-        else:
-            for side in SIDES:
-                joints[f"shoulder_{side}"] = joint_candidates(np.zeros((0, 2)), np.zeros(0))
-        points = grid_points(box, p.step)
-        grid = joint_candidates(points, np.ones(len(points)))
-        if blobs is not None:
-            hands = joint_candidates(points, hand_scores(points, blobs.blobs, p.step))
-            for side in SIDES:
-                joints[f"wrist_{side}"] = hands
-        for name in CANDIDATE_JOINTS:
-            joints.setdefault(name, grid)
+                elbows = within_reach(lattice, shoulder, p.elbow_reach_of_upper_arm * girdle.upper_arm)
+            joints[f"elbow_{side}"] = joint_candidates(elbows, np.ones(len(elbows)))
+            joints[f"wrist_{side}"] = wrists
         return {"candidates": Candidates(strategy="uniform", joints=joints)}
