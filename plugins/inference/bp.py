@@ -92,8 +92,9 @@ class PairwiseMarkovNetwork:
     log_pairwise : sequence of ndarray
         Per edge a ``K_i × K_j`` matrix ``log P_ij(s_i, s_j)``, rows indexed by the edge's first node.
     scaled_pairwise : sequence of ScaledTable, optional
-        Per edge :func:`scaled_table` of its ``log_pairwise`` (loopy sum-product uses them), when
-        the caller keeps them; otherwise they are made on each run.
+        Per edge :func:`scaled_table` of its ``log_pairwise`` (loopy sum-product uses them, the
+        tree schedule's sum-product those in double precision), when the caller keeps them;
+        otherwise loopy runs make them on each run.
     """
 
     log_unary: Sequence[np.ndarray]
@@ -139,7 +140,8 @@ class PairwiseMarkovNetwork:
         object.__setattr__(self, "neighbours", tuple(tuple(n) for n in neighbours))
         object.__setattr__(self, "sizes", tuple(len(u) for u in unary))
         object.__setattr__(self, "components", _components(self))
-        object.__setattr__(self, "pair_layout", _pair_layout(unary, edges, pairwise, neighbours))
+        object.__setattr__(self, "pair_layout", _pair_layout(unary, edges, pairwise, neighbours,
+                                                           self.scaled_pairwise))
 
     @property
     def n_nodes(self) -> int:
@@ -269,12 +271,17 @@ underflowed is below ``1e-108`` of the total; outside, the exact log-space path 
 class _PairLayout(NamedTuple):
     """A forest of single edges laid out for :func:`_stacked_pair_marginals`: every edge's log
     table in one ``E × R × C`` stack (rows: its first node) and its two nodes' evidence in one
-    ``E × (R + C)`` array, padded with ``-inf`` so that a padded state has probability 0. Copies
-    of the network's own arrays, made at construction, no arithmetic: the junction tree, as
-    pgmpy's ``BeliefPropagation`` builds its own before a query."""
+    ``E × (R + C)`` array, padded with ``-inf`` so that a padded state has probability 0; for
+    tables given as double-precision probabilities (:class:`ScaledTable`), also their forward
+    tables in one stack like the log tables' (padded with 0) and their row shifts laid out like
+    the evidence (0 on the column nodes), for :func:`_stacked_pair_products`. Copies of the
+    network's own arrays, made at construction, no arithmetic: the junction tree, as pgmpy's
+    ``BeliefPropagation`` builds its own before a query."""
 
     log_tables: np.ndarray
     evidence: np.ndarray
+    tables: np.ndarray | None  # E × R × C forward tables, or None: log tables only
+    shifts: np.ndarray | None  # E × (R + C): the tables' row shifts on the row nodes
     row_evidence: np.ndarray  # E × R × 1 view of ``evidence``
     column_evidence: np.ndarray  # E × 1 × C view
     row_ones: np.ndarray  # R
@@ -287,7 +294,7 @@ class _PairLayout(NamedTuple):
 
 def _pair_layout(
     unary: Sequence[np.ndarray], edges: Sequence[tuple[int, int]], pairwise: Sequence[np.ndarray],
-    neighbours: Sequence[Sequence[int]],
+    neighbours: Sequence[Sequence[int]], scaled: Sequence[ScaledTable] | None,
 ) -> _PairLayout | None:
     """The :class:`_PairLayout` of a network whose components are single edges and lone nodes
     (no node has two neighbours), with tables of at most :data:`_STACKED_PAIRS_UP_TO` entries;
@@ -298,12 +305,13 @@ def _pair_layout(
     rows, columns = max(r for r, _ in shapes), max(c for _, c in shapes)
     if rows * columns > _STACKED_PAIRS_UP_TO:
         return None
-    if shapes.count((rows, columns)) == len(shapes):
-        tables = np.stack(pairwise)
-    else:
-        tables = np.full((len(edges), rows, columns), -np.inf)
-        for e, (table, (k_i, k_j)) in enumerate(zip(pairwise, shapes, strict=True)):
-            tables[e, :k_i, :k_j] = table
+    log_tables = _stacked(pairwise, rows, columns, -np.inf)
+    tables = shifts = None
+    if scaled is not None and all(s.forward.dtype == np.float64 for s in scaled):
+        tables = _stacked([s.forward for s in scaled], rows, columns, 0.0)
+        shifts = np.zeros((len(edges), rows + columns))
+        for e, s in enumerate(scaled):
+            shifts[e, : len(s.forward_shift)] = s.forward_shift
     pieces: list[np.ndarray] = []
     slots = [(0, 0, 0)] * len(unary)
     keys: list[tuple[int, int]] = []
@@ -314,9 +322,57 @@ def _pair_layout(
     evidence = np.concatenate(pieces).reshape(len(edges), rows + columns)
     lone = tuple(i for i, n in enumerate(neighbours) if not n)
     return _PairLayout(
-        tables, evidence, evidence[:, :rows, None], evidence[:, None, rows:], _ONES[:rows],
-        _ONES[:columns], _ONES[:rows, None], tuple(slots), lone, tuple(keys),
+        log_tables, evidence, tables, shifts, evidence[:, :rows, None], evidence[:, None, rows:],
+        _ONES[:rows], _ONES[:columns], _ONES[:rows, None], tuple(slots), lone, tuple(keys),
     )
+
+
+def _stacked(tables: Sequence[np.ndarray], rows: int, columns: int, padding: float) -> np.ndarray:
+    """The tables in one ``len(tables) × rows × columns`` stack, each in its corner of ``padding``."""
+    if all(t.shape == (rows, columns) for t in tables):
+        return np.stack(tables)
+    stack = np.full((len(tables), rows, columns), padding)
+    for e, table in enumerate(tables):
+        stack[e, : table.shape[0], : table.shape[1]] = table
+    return stack
+
+
+_LARGEST_WEIGHT = float(np.log(1e20))
+"""The largest log weight (evidence plus row shift) :func:`_stacked_pair_products` takes: with
+every weight at most ``1e20`` and the tables at most 1, a product that underflows (below
+``2.2e-308``, in any of its factors) loses at most ``4096 · 2.2e-308 · 1e40 ≈ 1e-264`` of mass,
+nothing beside a total of at least ``1e-200`` (:data:`_SAFE_TOTALS`), and none can overflow."""
+
+
+def _stacked_pair_products(
+    layout: _PairLayout, tables: np.ndarray, shifts: np.ndarray, record: Sequence[int]
+) -> tuple[list[np.ndarray], dict[int, np.ndarray]] | None:
+    """:func:`_stacked_pair_marginals` from the tables given as probabilities (``tables``:
+    ``F = exp(A − r)``, ``shifts``: ``r``, :class:`_PairLayout`), so that no table is
+    exponentiated: an edge's joint is ``w_i F_ij q_j`` with weights ``w = exp(u_i + r)`` and
+    ``q = exp(u_j)``, its margins ``w ⊙ (F q)`` and ``q ⊙ (wᵀ F)`` — one sum and one exp of the
+    evidence, two matrix-vector products and a multiply for the whole stack (Eq. 14). A weight
+    above :data:`_LARGEST_WEIGHT` or a total outside :data:`_SAFE_TOTALS` returns ``None``, for
+    the log tables' path.
+    """
+    rows = len(layout.row_ones)
+    weights = layout.evidence + shifts
+    if not np.maximum.reduce(weights, axis=None) <= _LARGEST_WEIGHT:  # also catches NaN
+        return None
+    np.exp(weights, out=weights)
+    margins = np.empty(weights.shape)
+    np.matmul(tables, weights[:, rows:, None], out=margins[:, :rows, None])
+    np.matmul(weights[:, None, :rows], tables, out=margins[:, None, rows:])
+    margins *= weights
+    totals = margins[:, :rows] @ layout.total_ones
+    low, high = _SAFE_TOTALS
+    if not all(low < total < high for (total,) in totals.tolist()):
+        return None
+    margins /= totals
+    with np.errstate(divide="ignore"):
+        log_margins = np.log(margins)
+    beliefs = [log_margins[e, first:end] for e, first, end in layout.slots]
+    return beliefs, _stacked_history(layout, margins, record) if record else {}
 
 
 def _stacked_pair_marginals(
@@ -440,12 +496,17 @@ def _probability_passes(network: PairwiseMarkovNetwork, record: Sequence[int]) -
 def _exact_sum_product(
     network: PairwiseMarkovNetwork, record: Sequence[int]
 ) -> BeliefPropagationResult | None:
-    """The tree schedule's sum-product by the fast paths: stacked pairs, else probability space;
-    ``None`` when neither's range holds."""
+    """The tree schedule's sum-product by the fast paths: stacked pairs (from the tables given as
+    probabilities, else from the log tables), else probability space; ``None`` when none's range
+    holds."""
     unary = network.log_unary
     messages: Mapping[tuple[int, int], np.ndarray]
     layout = network.pair_layout
-    stacked = None if layout is None else _stacked_pair_marginals(layout, record)
+    stacked = None
+    if layout is not None and layout.tables is not None and layout.shifts is not None:
+        stacked = _stacked_pair_products(layout, layout.tables, layout.shifts, record)
+    if layout is not None and stacked is None:
+        stacked = _stacked_pair_marginals(layout, record)
     if stacked is not None and layout is not None:
         beliefs, history = stacked
         for node in layout.lone:
@@ -529,7 +590,8 @@ def belief_propagation(
         ``iterations == 1``; it refuses a graph with loops. For ``sum`` it runs in probability
         space (:func:`_tree_marginals`), and on a forest of single edges and lone nodes (the
         single-frame arm model without its wrists' edge) in a dozen array operations for all
-        edges at once (:func:`_stacked_pair_marginals`).
+        edges at once (:func:`_stacked_pair_products` from tables given as probabilities,
+        :func:`_stacked_pair_marginals` from log tables).
     max_iterations : int
         Flooding iterations at most.
     tolerance : float
@@ -664,7 +726,10 @@ class _Plan:
     Directed edge ``e < E`` is ``edges[e]``, ``e ≥ E`` its reverse. Message row ``2E`` is a pad
     (log 1 everywhere) so that index arrays can be rectangular: ``into[i]`` lists the messages into
     node ``i``, and per batch ``others[b][k]`` those into the source of the batch's ``k``-th edge
-    except the one from its destination (Eq. 13's ``Π_{k∈N(i)\\j}``).
+    except the one from its destination (Eq. 13's ``Π_{k∈N(i)\\j}``). The rows after the pad hold
+    each update's source evidence, one per edge of every batch in sweep order (``order``), so
+    that ``gathers[b][:, k]`` — that row, then ``others[b][k]`` — is all an update sums, in one
+    gather.
     """
 
     src: np.ndarray
@@ -672,6 +737,9 @@ class _Plan:
     batches: tuple[np.ndarray, ...]
     others: tuple[np.ndarray, ...]
     into: np.ndarray
+    order: np.ndarray
+    gathers: tuple[np.ndarray, ...]
+    keys: Mapping[tuple[int, int], int]  # directed edge (src, dst) → its message row
 
 
 def _make_plan(network: PairwiseMarkovNetwork, schedule: Schedule) -> _Plan:
@@ -694,8 +762,13 @@ def _make_plan(network: PairwiseMarkovNetwork, schedule: Schedule) -> _Plan:
     others = padded([[k for k in into_lists[s] if k != reverse[e]] for e, s in enumerate(src.tolist())],
                     degree - 1)
     batches = [np.arange(count)] if schedule == "flooding" else _sweep_batches(network, directed)
+    order = np.concatenate(batches) if batches else np.zeros(0, dtype=np.int64)
+    sources = iter(range(count + 1, count + 1 + len(order)))
+    # Transposed (row, then others, by edge): the sum runs over whole contiguous slices.
+    gathers = [np.vstack([[next(sources) for _ in b], others[b].T]) for b in batches]
     return _Plan(src, dst, tuple(batches), tuple(others[b] for b in batches),
-                 padded(into_lists, degree))
+                 padded(into_lists, degree), order, tuple(gathers),
+                 {key: e for e, key in enumerate(directed)})
 
 
 _PLANS: dict[tuple[int, tuple[tuple[int, int], ...], str], _Plan] = {}
@@ -716,10 +789,11 @@ def _plan_of(network: PairwiseMarkovNetwork, schedule: Schedule) -> _Plan:
 
 def _normalise_rows(log_values: np.ndarray) -> np.ndarray:
     """Each row (last axis) normalised to sum 1 as probabilities (log-sum-exp with a max shift)."""
-    top = log_values.max(axis=-1, keepdims=True)
+    top = np.maximum.reduce(log_values, axis=-1, keepdims=True)
     if not np.all(top > -np.inf):  # also catches NaN
         raise ValueError("a message or belief has no state with non-zero probability")
-    return log_values - (top + np.log(np.exp(log_values - top).sum(axis=-1, keepdims=True)))
+    return log_values - (top + np.log(np.add.reduce(np.exp(log_values - top), axis=-1,
+                                                    keepdims=True)))
 
 
 def _log_stack(
@@ -739,34 +813,17 @@ def _log_stack(
 
 
 def _scaled_tables(
-    networks: Sequence[PairwiseMarkovNetwork], order: np.ndarray
-) -> tuple[list[list[np.ndarray]], list[list[np.ndarray]]]:
-    """Sum-product's tables: per network, every directed edge's scaled table and its row shifts
-    (:class:`ScaledTable`) in ``order`` (edge ``e < E`` forward, ``e ≥ E`` backward), at its own
-    size; the network's own when it carries them."""
+    networks: Sequence[PairwiseMarkovNetwork],
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Sum-product's tables: every network's directed edges' scaled tables and their row shifts
+    (:class:`ScaledTable`; edge ``e < E`` forward, ``e ≥ E`` backward), at their own sizes,
+    network after network; the network's own when it carries them."""
     tables, shifts = [], []
     for network in networks:
         scaled = network.scaled_pairwise or [scaled_table(t) for t in network.log_pairwise]
-        oriented = [(s.forward, s.forward_shift) for s in scaled]
-        oriented += [(s.backward, s.backward_shift) for s in scaled]
-        tables.append([oriented[e][0] for e in order.tolist()])
-        shifts.append([oriented[e][1] for e in order.tolist()])
+        tables += [s.forward for s in scaled] + [s.backward for s in scaled]
+        shifts += [s.forward_shift for s in scaled] + [s.backward_shift for s in scaled]
     return tables, shifts
-
-
-def _padded(arrays: list[list[np.ndarray]], width: int) -> np.ndarray:
-    """``V × N × width (× width)`` zeros (of the arrays' dtype) with each array in its corner."""
-    first = arrays[0][0]
-    out = np.zeros((len(arrays), len(arrays[0]), *(width,) * first.ndim), dtype=first.dtype)
-    for v, row in enumerate(arrays):
-        if first.ndim == 1:
-            for k, array in enumerate(row):
-                out[v, k, : len(array)] = array
-            continue
-        for k, array in enumerate(row):
-            rows, columns = array.shape
-            out[v, k, :rows, :columns] = array
-    return out
 
 
 _STACK_LIMIT = 128
@@ -789,7 +846,8 @@ def _batched(
     ``flooding`` is one batch of every directed edge per iteration; ``sequential`` is the sweep's
     levels (:func:`_sweep_batches`), each level reading the messages the levels before it wrote.
     The graph's layout (:class:`_Plan`) is cached per shape, and everything per batch that does
-    not change between iterations (the source's evidence, the stacked tables) is gathered once.
+    not change between iterations is laid out once: the stacked tables, and the source's
+    evidence as rows after the messages, so that one gather and one sum give an update's input.
     A network leaves the batch once it has converged, so each stops where a separate run would.
 
     States are padded to the largest ``K``: a padded state has evidence ``-inf`` (so it sends
@@ -813,15 +871,16 @@ def _batched(
     n, width, count, views = first.n_nodes, int(sizes.max()), len(plan.src), len(networks)
     real = np.arange(width)[None, :] < sizes[:, None]  # n × K: which padded slots are states
     unary = np.full((views, n, width), -np.inf)
-    for v, network in enumerate(networks):
-        for i, u in enumerate(network.log_unary):
-            unary[v, i, : len(u)] = u
-    messages = np.zeros((views, count + 1, width))  # the last row is the pad: log 1
-    directed = list(zip(plan.src.tolist(), plan.dst.tolist(), strict=True))
+    unary[:, real] = np.concatenate([u for network in networks for u in network.log_unary]
+                                    ).reshape(views, -1)
+    order = plan.order
+    # Rows: the messages, the pad (log 1), then each update's source evidence (:class:`_Plan`).
+    messages = np.zeros((views, count + 1 + len(order), width))
     recorded = np.array(record, dtype=np.int64)
 
     def beliefs_of(log_unary: np.ndarray, log_messages: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        return _normalise_rows(log_unary[:, nodes] + log_messages[:, plan.into[nodes]].sum(axis=2))
+        incoming = np.add.reduce(np.take(log_messages, plan.into[nodes].T, axis=1), axis=1)
+        return _normalise_rows(log_unary[:, nodes] + incoming)
 
     # Per network: beliefs of the recorded nodes before the first iteration and after each one.
     history: list[list[np.ndarray]] = [[] for _ in range(views)]
@@ -829,7 +888,6 @@ def _batched(
         history = [[b] for b in beliefs_of(unary, messages, recorded)]
     iterations, residual = np.zeros(views, dtype=np.int64), np.zeros(views)
     if count:
-        order = np.concatenate(plan.batches)
         bounds = np.cumsum([0, *(len(b) for b in plan.batches)]).tolist()
         per_edge = mode == "sum" and width > _STACK_LIMIT
         spans = list(zip(bounds, bounds[1:], strict=False))
@@ -839,60 +897,69 @@ def _batched(
             row_max = np.zeros(stacked.shape[:3])
             dtype = np.dtype(np.float64)
         else:
-            scaled, shifts = _scaled_tables(networks, order)
-            row_max = _padded(shifts, width)
-            dtypes = {t.dtype for tables in scaled for t in tables}
-            dtype = np.result_type(*dtypes)
-            if len(dtypes) > 1:
-                scaled = [[t.astype(dtype, copy=False) for t in tables] for tables in scaled]
+            scaled, shifts = _scaled_tables(networks)  # per network and directed edge
+            row_max = np.zeros((views, count, width))
+            row_max[:, real[plan.src]] = np.concatenate(shifts).reshape(views, -1)
+            row_max = row_max[:, order]
+            dtype = np.result_type(*{t.dtype for t in scaled})
         tiny, cut = np.finfo(dtype).tiny, _product_cut(dtype)  # the products' floors (ScaledTable)
         single = cut > -np.inf
         if per_edge:
-            tables = [_shared_products([[scaled[v][k] for v in range(views)] for k in range(lo, hi)])
+            tables = [_shared_products([scaled[e::count] for e in order[lo:hi].tolist()])
                       for lo, hi in spans]
         else:
             if mode == "sum":
-                stacked = _padded(scaled, width)
+                # Each directed edge's tables once (the sweep updates it twice), a table the
+                # views share (a temporal link) in one copy for all of them; then in order.
+                stacked = np.zeros((views, count, width, width), dtype=dtype)
+                for e in range(count):
+                    per_view = scaled[e::count]
+                    rows, columns = per_view[0].shape
+                    if all(t is per_view[0] for t in per_view):
+                        stacked[:, e, :rows, :columns] = per_view[0]
+                        continue
+                    for v, table in enumerate(per_view):
+                        stacked[v, e, :rows, :columns] = table
+                stacked = stacked[:, order]
             tables = [stacked[:, lo:hi] for lo, hi in spans]
-        base = unary[:, plan.src[order]] + row_max  # the source's evidence, shifted per row
+        messages[:, count + 1:] = unary[:, plan.src[order]] + row_max  # source evidence, shifted
         dst_real = real[plan.dst]
-        steps = [(b, list(others.T), base[:, lo:hi], table, dst_real[b])
-                 for b, others, lo, hi, table
-                 in zip(plan.batches, plan.others, bounds, bounds[1:], tables, strict=False)]
+        steps = [(b, gather, table, dst_real[b])
+                 for b, gather, table in zip(plan.batches, plan.gathers, tables, strict=True)]
         floor = np.log(_TINY)
         keep_old, keep_new = np.log(damping) if damping else -np.inf, np.log1p(-damping)
         residual = np.full(views, np.inf)
 
         def probabilities(log_messages: np.ndarray) -> np.ndarray:
-            p = np.where(dst_real, np.exp(log_messages), 0.0)
-            return p / p.sum(axis=2, keepdims=True)
+            p = np.exp(log_messages, out=np.zeros(log_messages.shape), where=dst_real)
+            return p / np.add.reduce(p, axis=2, keepdims=True)
 
         # The networks still iterating: a network that converged leaves the batch, so each stops
         # where a separate run would, and the rest iterate on smaller arrays.
         active, working, active_unary = np.arange(views), messages, unary
         start = probabilities(working[:, :count])  # then each iteration's end is the next's start
         while len(active) and iterations[active[0]] < max_iterations:
-            for batch, others, source, table, live in steps:
-                # One gather per neighbour column is cheaper than a 3-D gather and a sum.
-                inputs = source + working[:, others[0]]
-                for column in others[1:]:
-                    inputs += working[:, column]
-                inputs -= inputs.max(axis=2, keepdims=True)  # a node with no state: NaN, caught below
-                if per_edge:
+            for batch, gather, table, live in steps:
+                # The source's evidence and its other incoming messages, summed in that order.
+                inputs = np.add.reduce(np.take(working, gather, axis=1), axis=1)
+                # A node with no state: NaN, caught below.
+                inputs -= np.maximum.reduce(inputs, axis=2, keepdims=True)
+                if mode == "sum":
                     weights = np.exp(inputs, dtype=dtype)
                     if single:
-                        weights[inputs < cut] = 0.0
+                        weights *= inputs >= cut  # keeps a NaN
+                if per_edge:
                     summed = np.zeros_like(weights)
                     for matrix, vs, ks in table:
                         rows, columns = matrix.shape
-                        summed[vs, ks, :columns] = weights[vs, ks, :rows] @ matrix
-                    new = np.log(np.maximum(summed, tiny))
+                        if isinstance(vs, int):  # one message: no gather, no scatter
+                            np.matmul(weights[vs, ks, :rows], matrix, out=summed[vs, ks, :columns])
+                        else:
+                            summed[vs, ks, :columns] = weights[vs, ks, :rows] @ matrix
+                    new = np.log(np.maximum(summed, tiny, out=summed), out=summed)
                 elif mode == "sum":
-                    weights = np.exp(inputs, dtype=dtype)
-                    if single:
-                        weights[inputs < cut] = 0.0
                     summed = np.matmul(weights[:, :, None, :], table)[:, :, 0, :]
-                    new = np.log(np.maximum(summed, tiny))
+                    new = np.log(np.maximum(summed, tiny, out=summed), out=summed)
                 else:
                     new = np.maximum((table + inputs[..., None]).max(axis=2), floor)
                 if damping:
@@ -904,7 +971,7 @@ def _batched(
                     new[:, ~live] = 0.0
                 working[:, batch] = new
             end = probabilities(working[:, :count])
-            now = np.abs(end - start).reshape(len(active), -1).max(axis=1)
+            now = np.maximum.reduce(np.abs(end - start).reshape(len(active), -1), axis=1)
             start = end
             if not np.all(np.isfinite(now)):
                 raise ValueError("a node has no state with non-zero probability")
@@ -919,20 +986,24 @@ def _batched(
                 messages[active] = working
                 active, working, active_unary = active[going], working[going], active_unary[going]
                 start = start[going]
-                steps = [(b, others, source[going], _kept(table, going), live)
-                         for b, others, source, table, live in steps]
+                if per_edge:
+                    tables = [_kept(groups, going) for groups in tables]
+                else:  # one copy of the stack, not one per batch
+                    stacked = stacked[going]
+                    tables = [stacked[:, lo:hi] for lo, hi in spans]
+                steps = [(b, gather, table, live)
+                         for (b, gather, _, live), table in zip(steps, tables, strict=True)]
         messages[active] = working
         peak = np.where(dst_real, messages[:, :count], -np.inf).max(axis=2, keepdims=True)
         messages[:, :count] -= peak
     beliefs = beliefs_of(unary, messages, np.arange(n))
     results = []
     for v in range(views):
-        log_messages = {(s, d): messages[v, e, : first.sizes[d]].copy()
-                        for e, (s, d) in enumerate(directed)}
         kept = np.stack(history[v]) if len(recorded) else None  # iterations+1 × R × K
         results.append(BeliefPropagationResult(
             [beliefs[v, i, : sizes[i]] for i in range(n)], int(iterations[v]) if count else 0,
-            bool(residual[v] < tolerance) or not count, float(residual[v]), log_messages,
+            bool(residual[v] < tolerance) or not count, float(residual[v]),
+            _RowMessages(messages[v], plan.keys, first.sizes),
             {} if kept is None else {int(i): np.exp(kept[:, r, : sizes[i]])
                                      for r, i in enumerate(recorded)},
             mode,
@@ -940,7 +1011,25 @@ def _batched(
     return results
 
 
-ProductGroups = list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+class _RowMessages(Mapping[tuple[int, int], np.ndarray]):
+    """A loopy run's messages, each cut from its row of the run's message array when asked for
+    (most callers read none of them)."""
+
+    def __init__(self, rows: np.ndarray, keys: Mapping[tuple[int, int], int],
+                 sizes: Sequence[int]) -> None:
+        self._rows, self._keys, self._sizes = rows, keys, sizes
+
+    def __getitem__(self, key: tuple[int, int]) -> np.ndarray:
+        return self._rows[self._keys[key], : self._sizes[key[1]]].copy()
+
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+
+ProductGroups = list[tuple[np.ndarray, np.ndarray | int, np.ndarray | int]]
 
 
 def _shared_products(matrices: list[list[np.ndarray]]) -> ProductGroups:
@@ -948,24 +1037,27 @@ def _shared_products(matrices: list[list[np.ndarray]]) -> ProductGroups:
     groups ``(matrix, networks, edges)`` of the messages that multiply by the same table object:
     each group is one matrix product, so a table streams from memory once per batch. Temporal
     links do not depend on the view's priors, and a uniform grid gives all four joints one link
-    table: twelve messages of a batch can share one product."""
+    table: twelve messages of a batch can share one product. A group of one message holds its
+    network and edge as ints, for a product written in place."""
     groups: dict[int, tuple[np.ndarray, list[int], list[int]]] = {}
     for k, per_network in enumerate(matrices):
         for v, matrix in enumerate(per_network):
             group = groups.setdefault(id(matrix), (matrix, [], []))
             group[1].append(v)
             group[2].append(k)
-    return [(matrix, np.array(vs), np.array(ks)) for matrix, vs, ks in groups.values()]
+    return [(matrix, vs[0], ks[0]) if len(vs) == 1 else (matrix, np.array(vs), np.array(ks))
+            for matrix, vs, ks in groups.values()]
 
 
-def _kept(table: np.ndarray | ProductGroups, going: np.ndarray) -> np.ndarray | ProductGroups:
-    """A batch's tables for the networks still iterating (a stack, or product groups with the
-    networks renumbered)."""
-    if isinstance(table, np.ndarray):
-        return table[going]
+def _kept(groups: ProductGroups, going: np.ndarray) -> ProductGroups:
+    """A batch's product groups for the networks still iterating, the networks renumbered."""
     renumber = np.cumsum(going) - 1
-    kept = []
-    for matrix, vs, ks in table:
+    kept: ProductGroups = []
+    for matrix, vs, ks in groups:
+        if isinstance(vs, int):
+            if going[vs]:
+                kept.append((matrix, int(renumber[vs]), ks))
+            continue
         keep = going[vs]
         if keep.any():
             kept.append((matrix, renumber[vs[keep]], ks[keep]))

@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
+from plugins.inference import bp
 from plugins.inference.bp import (
     PairwiseMarkovNetwork,
     belief_propagation,
@@ -219,3 +220,72 @@ def test_large_state_sets_take_the_per_edge_path_exactly(spread):
     assert swept.iterations == 2
     for a, b in zip(exact.beliefs, swept.beliefs, strict=True):
         np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+def test_pairs_given_as_probabilities_equal_enumeration():
+    # A forest of single edges whose tables come as double-precision probabilities takes the
+    # product path (no table exponentiated); it must agree with enumeration, including a forbidden state, a
+    # lone node and the recorded history, and fall back exactly when the evidence is too large.
+    from plugins.inference.bp import scaled_table
+
+    sizes, edges = [3, 5, 4, 2, 6], [(0, 1), (4, 3)]
+    rng = np.random.default_rng(21)
+    plain = random_network(rng, sizes, edges, strength=2.0)
+    unary = [u.copy() for u in plain.log_unary]
+    unary[1][2] = -np.inf
+    for shift in (0.0, 60.0):  # 60 nats: above the product path's largest weight
+        evidence = [u + shift for u in unary]
+        given = PairwiseMarkovNetwork(evidence, edges, plain.log_pairwise,
+                                      [scaled_table(t) for t in plain.log_pairwise])
+        layout = given.pair_layout
+        assert layout is not None and layout.tables is not None and layout.shifts is not None
+        products = bp._stacked_pair_products(layout, layout.tables, layout.shifts, ())
+        assert (products is None) == (shift > 0)
+        exact, _, _ = brute_force(PairwiseMarkovNetwork(evidence, edges, plain.log_pairwise))
+        result = belief_propagation(given, schedule="tree", record=range(len(sizes)))
+        for i, (got, want) in enumerate(zip(result.beliefs, exact, strict=True)):
+            np.testing.assert_allclose(got, want, atol=1e-12)
+            prior = np.exp(evidence[i] - np.logaddexp.reduce(evidence[i]))
+            np.testing.assert_allclose(result.history[i], np.stack([prior, want]), atol=1e-12)
+        assert result.log_beliefs[1][2] == -np.inf
+
+
+def test_loopy_messages_give_the_beliefs():
+    # Eq. (14): each belief is the node's evidence times its incoming messages, normalised.
+    sizes, edges = LOOPY[1]
+    networks = [random_network(np.random.default_rng(s), sizes, edges) for s in (31, 32)]
+    for network, result in zip(networks, belief_propagation_many(networks, tolerance=1e-10),
+                               strict=True):
+        assert len(result.log_messages) == 2 * len(edges)
+        for i in range(network.n_nodes):
+            incoming = [result.log_messages[(k, i)] for k in network.neighbours[i]]
+            assert all(len(m) == sizes[i] for m in incoming)
+            log_belief = network.log_unary[i] + sum(incoming)
+            np.testing.assert_allclose(result.beliefs[i],
+                                       np.exp(log_belief - np.logaddexp.reduce(log_belief)),
+                                       atol=1e-12)
+        with pytest.raises(KeyError):
+            result.log_messages[(0, 5)]
+
+
+def test_shared_and_single_products_agree():
+    # Above 128 states the products run per table: a table two views share is one product for
+    # both messages, a view's own table a product in place; each view alone must agree.
+    from plugins.inference.bp import scaled_table
+
+    sizes, edges = [130, 140, 135], [(0, 1), (1, 2), (0, 2)]
+    rng = np.random.default_rng(41)
+    link = rng.normal(0, 1, (130, 140))
+    shared = scaled_table(link, np.float32)
+    networks = []
+    for _ in range(2):
+        pairwise = [link, *(rng.normal(0, 1, (sizes[i], sizes[j])) for i, j in edges[1:])]
+        networks.append(PairwiseMarkovNetwork(
+            [rng.normal(0, 1, k) for k in sizes], edges, pairwise,
+            [shared, *(scaled_table(t, np.float32) for t in pairwise[1:])]))
+    together = belief_propagation_many(networks, tolerance=1e-6)
+    for network, joint in zip(networks, together, strict=True):
+        alone = belief_propagation(network, schedule="sequential", tolerance=1e-6)
+        assert joint.iterations == alone.iterations and joint.converged == alone.converged
+        for a, b in zip(alone.beliefs, joint.beliefs, strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-6)
