@@ -60,10 +60,11 @@ class MotionPixelSums:
         # A line's count fits in 16 bits for any image narrower than 32768 pixels.
         dtype = np.int16 if max(binary.shape) < 2**15 else np.int32
         sums = cls(np.zeros(_table_size(binary.shape, margin), dtype), binary.shape, margin)
-        for block, image in zip(sums._blocks(), (binary, binary.T), strict=True):
-            lines, ends = image.shape[0], image.shape[1] + 1
+        # Each image's lines are the columns of the other (rows: the transposed mask's columns).
+        for block, across in zip(sums._blocks(), (np.ascontiguousarray(binary.T), binary), strict=True):
+            ends, lines = across.shape[0] + 1, across.shape[1]
             inside = block[margin : margin + lines]
-            np.cumsum(image, axis=1, dtype=dtype, out=inside[:, margin + 1 : margin + ends])
+            inside[:, margin + 1 : margin + ends] = _prefix_sums_down(across.view(np.uint8), dtype).T
             inside[:, margin + ends :] = inside[:, margin + ends - 1 : margin + ends]
         return sums
 
@@ -89,6 +90,25 @@ class MotionPixelSums:
         if margin == self.margin:
             return self
         return MotionPixelSums.from_mask(np.diff(self.rows, axis=1), margin)
+
+
+def _prefix_sums_down(binary: np.ndarray, dtype: type) -> np.ndarray:
+    """Inclusive prefix sums of a 0/1 ``uint8`` image down its columns, in ``dtype`` (in
+    ``uint8`` for an image of at most 255 rows, whose sums fit).
+
+    Summed in ``uint8`` runs of at most 255 rows, each carried on from the last: numpy
+    accumulates 8-bit rows several times faster than anything wider, or along a row.
+    """
+    if len(binary) <= 255:
+        return np.cumsum(binary, axis=0, dtype=np.uint8)
+    sums = np.empty(binary.shape, dtype)
+    for top in range(0, len(binary), 255):
+        run = np.cumsum(binary[top : top + 255], axis=0, dtype=np.uint8)
+        if top:
+            np.add(run, sums[top - 1], out=sums[top : top + len(run)])
+        else:
+            sums[: len(run)] = run
+    return sums
 
 
 def _table_size(shape: tuple[int, int], margin: int) -> int:
@@ -128,6 +148,9 @@ class _Shapes:
     columns: tuple[np.ndarray, np.ndarray]  # the bounding box's columns, a pixel wider
     first_line: np.ndarray
     n_lines: np.ndarray
+    first_line_f: np.ndarray  # first_line as float64
+    n_lines_f: np.ndarray  # n_lines as float64
+    last_step: np.ndarray  # n_lines − 1 as float64, at least 0
 
     @classmethod
     def of(cls, origin: np.ndarray, delta: np.ndarray, half_width: np.ndarray) -> _Shapes:
@@ -155,30 +178,55 @@ class _Shapes:
         return cls(
             (along[0] + x0, along[1] + x0, along[2]), (across[0] + x0, across[1] + x0, across[2]),
             origin[:, 1], columns, first_line, n_lines,
+            first_line.astype(np.float64), n_lines.astype(np.float64),
+            np.maximum(n_lines - 1, 0).astype(np.float64),
         )
 
-    def offsets(self, shapes: np.ndarray, span: int, stride: np.ndarray) -> np.ndarray:
+    def offsets(
+        self, shapes: np.ndarray, span: int, stride: np.ndarray, base: np.ndarray | None = None
+    ) -> np.ndarray:
         """Per line ``first_line + i`` (``i < span``) of each shape of ``shapes``, the ends of the
         columns ``[lo, hi)`` inside as offsets ``line · stride + column`` from the start's integer
-        line and column, ``2 × span × len(shapes)``; a line that meets none (past the shape's own
-        lines included) has both at 0."""
-        lines = self.first_line[shapes] + np.arange(span)[:, None]
+        line and column (plus ``base``, per shape, when given), ``2 × span × len(shapes)``; a line
+        that meets none (past the shape's own lines included) has ``hi == lo`` at a column of the
+        bounding box on one of the shape's lines (its first, when it has none)."""
+        # All in float64, whose integers are exact: no mixed-type passes, no masked writes (both
+        # slow). Lines past a shape's own repeat its last one, so that every offset stays within
+        # the padding, and are emptied.
+        step = _STEPS[:span] if span <= len(_STEPS) else np.arange(span, dtype=np.float64)[:, None]
+        lines = np.minimum(step, self.last_step[shapes])
+        lines += self.first_line_f[shapes]
         dy = lines - self.origin_y[shapes]
-        along_step = dy * self.along[2][shapes]
-        across_step = dy * self.across[2][shapes]
-        lo = np.maximum(self.along[0][shapes] + along_step, self.across[0][shapes] + across_step)
-        np.maximum(lo, self.columns[0][shapes], out=lo)
-        hi = np.minimum(self.along[1][shapes] + along_step, self.across[1][shapes] + across_step)
-        np.minimum(hi, self.columns[1][shapes], out=hi)
+        along = dy * self.along[2][shapes]
+        across = dy * self.across[2][shapes]
+        lo = along + self.along[0][shapes]
+        np.maximum(lo, across + self.across[0][shapes], out=lo)
+        hi = np.add(along, self.along[1][shapes], out=along)
+        np.minimum(hi, np.add(across, self.across[1][shapes], out=across), out=hi)
+        # The bounding box's columns are integers: clamping after rounding is clamping before. A
+        # lo past the box (a line that meets nothing) stops at the box's end, as hi does.
+        end = self.columns[1][shapes] + 1.0
         np.ceil(lo, out=lo)
+        np.maximum(lo, self.columns[0][shapes], out=lo)
+        np.minimum(lo, end, out=lo)
         np.floor(hi, out=hi)
         hi += 1.0
-        empty = (hi <= lo) | (lines >= (self.first_line + self.n_lines)[shapes])
-        line_start = lines * stride
+        np.minimum(hi, end, out=hi)
+        inside = np.subtract(hi, lo, out=hi)
+        np.maximum(inside, 0.0, out=inside)
+        inside *= step < self.n_lines_f[shapes]
+        start = np.multiply(lines, stride, out=lines)
+        if base is not None:
+            start += base
+        lo += start
         out = np.empty((2, span, len(shapes)), dtype=np.int64)
-        out[0] = np.where(empty, 0.0, lo + line_start)
-        out[1] = np.where(empty, 0.0, hi + line_start)
+        out[0] = lo
+        np.add(lo, inside, out=out[1], casting="unsafe")
         return out
+
+
+_STEPS = np.arange(1 << 12, dtype=np.float64)[:, None]
+"""Line steps ``0, 1, …`` of :meth:`_Shapes.offsets` (a column: lines × shapes)."""
 
 
 def _fraction_classes(points: np.ndarray) -> np.ndarray:
@@ -186,6 +234,23 @@ def _fraction_classes(points: np.ndarray) -> np.ndarray:
     fraction = np.ascontiguousarray(points - np.floor(points))
     _, classes = np.unique(fraction.view(np.complex128).ravel(), return_inverse=True)
     return classes
+
+
+def _pairs_distinct(
+    start_class: np.ndarray, end_class: np.ndarray, first_start: np.ndarray, first_end: np.ndarray
+) -> bool:
+    """Whether no two pairs of the limbs (their starts and ends from ``first_start[k]`` and
+    ``first_end[k]`` on) have both fractions alike, so that no two share a shape: all starts
+    differ and so do each limb's ends, or the other way round (two limbs' wrists may be one
+    detected hand, their elbows never)."""
+    def each_limb_distinct(classes: np.ndarray, bounds: np.ndarray) -> bool:
+        limb = np.repeat(np.arange(len(bounds) - 1), np.diff(bounds))
+        return len(np.unique(limb * (int(classes.max()) + 1) + classes)) == len(classes)
+
+    return bool(
+        (start_class.max() + 1 == len(start_class) and each_limb_distinct(end_class, first_end))
+        or (end_class.max() + 1 == len(end_class) and each_limb_distinct(start_class, first_start))
+    )
 
 
 def _shape_groups(
@@ -268,20 +333,29 @@ def _count_pairs(
     whole = np.floor(scan_a).astype(np.int64)
     first, group = _shape_groups(a, b, np.tile(a_class, len(half_widths)),
                                  np.tile(b_class, len(half_widths)), width_index, distinct)
-    shapes = _Shapes.of(
-        scan_a[first] - whole[first],
-        np.where(by_columns[first, None], delta[first, ::-1], delta[first]),
-        half_width[first],
-    )
+    if distinct:  # each pair its own shape: no copies by `first` and `group`
+        shapes = _Shapes.of(scan_a - whole, np.where(by_columns[:, None], delta[:, ::-1], delta), half_width)
+    else:
+        shapes = _Shapes.of(
+            scan_a[first] - whole[first],
+            np.where(by_columns[first, None], delta[first, ::-1], delta[first]),
+            half_width[first],
+        )
     # Pad the tables as far as the pairs' starts (where a line that meets nothing reads) and
     # rectangles reach out of the image: lines 0 … n_lines − 1, column ends 0 … ends.
     n_lines, ends = np.where(by_columns, width, height), np.where(by_columns, height, width)
-    first_line = whole[:, 1] + shapes.first_line[group]
-    margin = max([image.margin for image in images] + [int(reach.max()) for reach in (
+    # Each pair's shape's first line, line count and box columns.
+    shape_first, shape_count, shape_left, shape_right = (
+        (shapes.first_line, shapes.n_lines, *shapes.columns) if distinct
+        else (shapes.first_line[group], shapes.n_lines[group], shapes.columns[0][group], shapes.columns[1][group])
+    )
+    first_line = whole[:, 1] + shape_first
+    reach = np.stack([
         -whole[:, 1], whole[:, 1] - (n_lines - 1), -whole[:, 0], whole[:, 0] - ends,
-        -first_line, first_line + shapes.n_lines[group] - n_lines,
-        -(whole[:, 0] + shapes.columns[0][group]), whole[:, 0] + shapes.columns[1][group] + 1 - ends,
-    )])
+        -first_line, first_line + np.maximum(shape_count, 1) - n_lines,
+        -(whole[:, 0] + shape_left), whole[:, 0] + shape_right + 1 - ends,
+    ])
+    margin = max([image.margin for image in images] + [int(reach.max())])
     tables = [image.padded(margin).table for image in images]
     stride = np.where(by_columns, height + 1, width + 1) + 2 * margin
     base = (np.where(by_columns, (height + 2 * margin) * (width + 1 + 2 * margin), 0)
@@ -290,33 +364,66 @@ def _count_pairs(
     # A rectangle holds at most every pixel: summed in 32 bits where that cannot overflow (twice
     # as fast as numpy's default 64).
     total_dtype = np.int32 if height * width < 2**31 else np.int64
-    # Shapes by width, then span; each shape's pairs together in the same order, so that a run
-    # of shapes is a run of pairs.
+    for w, chunk, pairs, span, rank_start in _runs(shapes, first, group, width_index, len(half_widths), distinct):
+        mine = [(k, tables[image]) for k, (image, layer_width) in enumerate(layers) if layer_width == w]
+        if rank_start is not None:  # several pairs of a shape: its lines' offsets serve them all
+            offsets = shapes.offsets(chunk, span, stride[first[chunk]])
+            offsets = offsets[:, :, rank_start]
+            offsets += base[pairs]
+        else:  # each shape one pair's
+            offsets = shapes.offsets(chunk, span, stride[first[chunk]], base[pairs])
+        for k, table in mine:
+            ends_read = np.take(table, offsets)
+            counts[k, pairs - w * n_pairs] = np.subtract(
+                ends_read[1], ends_read[0], out=ends_read[1]
+            ).sum(axis=0, dtype=total_dtype)
+    return counts
+
+
+def _runs(
+    shapes: _Shapes, first: np.ndarray, group: np.ndarray, width_index: np.ndarray, n_widths: int,
+    distinct: bool,
+):
+    """The runs :func:`_count_pairs` counts at once: ``(width, shapes, pairs, span, position)``,
+    ``position`` each pair's shape among the run's shapes (``None`` when each shape is one pair's,
+    in the same order). Few distinct pairs make one run per width; more go by width, then span
+    (:func:`_span_chunks`), each shape's pairs together."""
+    if distinct and len(first) <= _FEW_PAIRS * n_widths:
+        n_pairs = len(first) // n_widths
+        for w in range(n_widths):
+            run = np.arange(w * n_pairs, (w + 1) * n_pairs)
+            span = int(shapes.n_lines[run].max())
+            if span > 0:
+                yield w, run, run, span, None
+        return
     shape_width = width_index[first]
     shape_order = np.lexsort((shapes.n_lines, shape_width))
     rank = np.empty_like(shape_order)
     rank[shape_order] = np.arange(len(shape_order))
-    # Stable sorts of 16-bit keys are radix sorts: linear in the pairs.
-    pair_order = np.argsort(rank[group].astype(np.int16 if len(rank) < 2**15 else np.int64), kind="stable")
-    pairs_per_shape = np.bincount(group, minlength=len(first))[shape_order]
-    pair_bounds = np.concatenate([[0], np.cumsum(pairs_per_shape)])
-    width_bounds = np.searchsorted(shape_width[shape_order], np.arange(len(half_widths) + 1))
-    for w in range(len(half_widths)):
+    if distinct:
+        pair_order, pairs_per_shape = shape_order, np.ones(len(first), dtype=np.int64)
+        pair_bounds = np.arange(len(first) + 1)
+    else:
+        # Stable sorts of 16-bit keys are radix sorts: linear in the pairs.
+        pair_order = np.argsort(rank[group].astype(np.int16 if len(rank) < 2**15 else np.int64), kind="stable")
+        pairs_per_shape = np.bincount(group, minlength=len(first))[shape_order]
+        pair_bounds = np.concatenate([[0], np.cumsum(pairs_per_shape)])
+    width_bounds = np.searchsorted(shape_width[shape_order], np.arange(n_widths + 1))
+    for w in range(n_widths):
         low, high = width_bounds[w], width_bounds[w + 1]
-        mine = [(k, tables[image]) for k, (image, layer_width) in enumerate(layers) if layer_width == w]
         for start, stop, span in _span_chunks(shapes.n_lines[shape_order[low:high]], pairs_per_shape[low:high]):
             start, stop = start + low, stop + low
             if span <= 0:
                 continue
             chunk = shape_order[start:stop]
-            offsets = shapes.offsets(chunk, span, stride[first[chunk]])
             pairs = pair_order[pair_bounds[start] : pair_bounds[stop]]
-            if len(pairs) > len(chunk):
-                offsets = offsets[:, :, rank[group[pairs]] - start]
-            offsets += base[pairs]
-            for k, table in mine:
-                counts[k, pairs - w * n_pairs] = (table[offsets[1]] - table[offsets[0]]).sum(axis=0, dtype=total_dtype)
-    return counts
+            yield w, chunk, pairs, span, (rank[group[pairs]] - start if len(pairs) > len(chunk) else None)
+
+
+_FEW_PAIRS = 64
+"""Up to this many pairs (a refined girdle's few upper arms), :func:`limb_counts` does not look
+for pairs of one shape and counts each width's in one run: finding and sorting them costs more
+than counting them."""
 
 
 class Limb(NamedTuple):
@@ -369,13 +476,18 @@ def limb_counts(
     all_starts, all_ends = np.concatenate(starts), np.concatenate(ends)
     a_index, b_index = np.concatenate(ia), np.concatenate(ib)
     values = np.zeros((len(layers), 0), dtype=np.int64)
-    if len(a_index):
+    if 0 < len(a_index) <= _FEW_PAIRS:  # no sharing worth looking for: each point its own class
+        values = _count_pairs(
+            images, layer_index, np.asarray(widths, dtype=np.float64) / 2.0,
+            all_starts[a_index], all_ends[b_index], a_index, b_index, True,
+        )
+    elif len(a_index):
         start_class, end_class = _fraction_classes(all_starts), _fraction_classes(all_ends)
-        distinct = start_class.max() + 1 == len(all_starts) and end_class.max() + 1 == len(all_ends)
+        distinct = _pairs_distinct(start_class, end_class, first_start, first_end)
         values = _count_pairs(
             images, layer_index, np.asarray(widths, dtype=np.float64) / 2.0,
             all_starts[a_index], all_ends[b_index], start_class[a_index], end_class[b_index],
-            bool(distinct),
+            distinct,
         )
     out, done = [], 0
     for k, kept in enumerate(pairs):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -38,7 +39,7 @@ from plugins.inference.limb_evidence import (
     limb_counts,
     log_limb_likelihood,
 )
-from plugins.inference.priors import ArmPriors, PersonFrame
+from plugins.inference.priors import ArmPriors, PersonFrame, PriorGrid
 
 STATE_JOINTS: tuple[str, ...] = ("elbow_l", "elbow_r", "wrist_l", "wrist_r")
 """The state nodes of one frame, in node order."""
@@ -127,10 +128,30 @@ class FrameEvidence:
     scaled_lower: dict[int, list[ScaledTable]] = field(default_factory=dict)
     scaled_links: dict[tuple[int, float], list[ScaledTable]] = field(default_factory=dict)
     scaled_wrist_pair: ScaledTable | None = None
+    # Per prior grid, the grid cell of every candidate (STATE_JOINTS and the girdle's
+    # ``shoulder_l``, ``shoulder_r``): every view of one grid looks its priors up at the same cells.
+    cells: dict[PriorGrid, dict[str, np.ndarray]] = field(default_factory=dict)
 
     @property
     def person(self) -> PersonFrame:
         return self.observation.person
+
+    @cached_property
+    def wrists_can_meet(self) -> bool:
+        """Whether any pair of wrist candidates is closer than a hand (else the wrists' separation
+        term is constant and stays out of the network)."""
+        return bool(np.any(self.log_wrist_pair))
+
+    def grid_cells(self, grid: PriorGrid) -> dict[str, np.ndarray]:
+        """:attr:`cells` of ``grid``, found in one pass over all the frame's candidates."""
+        if grid not in self.cells:
+            obs = self.observation
+            named = {**{name: obs.candidates[name] for name in STATE_JOINTS},
+                     **{f"shoulder_{side}": obs.shoulders[side] for side in SIDES}}
+            cells = grid.index(self.person.normalise(np.concatenate(list(named.values()))))
+            bounds = np.cumsum([0] + [len(points) for points in named.values()])
+            self.cells[grid] = {name: cells[bounds[k] : bounds[k + 1]] for k, name in enumerate(named)}
+        return self.cells[grid]
 
 
 def _log_likelihood(counts: np.ndarray, unit: float, params: EvidenceParams) -> np.ndarray:
@@ -164,12 +185,22 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         limbs["lower", side] = Limb(elbows, wrists, params.max_lower_arm * unit)
         hands = observation.hands.get(f"wrist_{side}", np.zeros(len(wrists), dtype=bool))
         log_hand[side] = params.wrist_skin * hands.astype(np.float64)
+    # Both sides' lower arms are one set of rectangles when the sides share their candidates (a
+    # uniform grid): counted, and mapped through Eq. (5), once.
+    shared_lower = all(
+        np.array_equal(observation.candidates[f"{joint}_l"], observation.candidates[f"{joint}_r"])
+        for joint in ("elbow", "wrist")
+    )
+    if shared_lower:
+        del limbs["lower", "r"]
     log_limb = {}
     for key, counts in zip(limbs, limb_counts(layers, list(limbs.values())), strict=True):
         log_limb[key] = _log_likelihood(counts[0], unit, params)
         if with_foreground:
             contrast = band_contrast(counts[1], counts[2])
             log_limb[key] = log_limb[key] + _foreground_log_likelihood(contrast, unit, params)
+    if shared_lower:
+        log_limb["lower", "r"] = log_limb["lower", "l"]
     log_upper = {side: log_limb["upper", side][0] for side in SIDES}
     log_lower = {side: log_limb["lower", side] for side in SIDES}
     gap = np.linalg.norm(
@@ -187,23 +218,20 @@ def frame_factors(
     key = id(priors)
     if key in evidence.factors:
         return evidence.factors[key]
-    obs, person = evidence.observation, evidence.person
-    normalised = {name: person.normalise(obs.candidates[name]) for name in STATE_JOINTS}
+    cells = evidence.grid_cells(priors.grid)
     terms: dict[str, np.ndarray] = {}
     lower = []
     for side in SIDES:
-        elbow, wrist = f"elbow_{side}", f"wrist_{side}"
-        shoulder = person.normalise(obs.shoulders[side][:1])
-        prior_upper = priors.log_pair((f"shoulder_{side}", elbow), shoulder, normalised[elbow])[0]
+        shoulder, elbow, wrist = f"shoulder_{side}", f"elbow_{side}", f"wrist_{side}"
+        prior_upper = priors.log_pair_of_cells((shoulder, elbow), cells[shoulder][:1], cells[elbow])[0]
         # The shoulder is observed, so P_se becomes an elbow term; Eq. (8) divides the elbow,
         # which has two spatial neighbours, by its marginal once.
         terms[elbow] = (
-            evidence.log_upper[side] + prior_upper - priors.log_marginal(elbow, normalised[elbow])
+            evidence.log_upper[side] + prior_upper - priors.log_marginal_of_cells(elbow, cells[elbow])
         )
         terms[wrist] = evidence.log_hand[side]
         lower.append(
-            evidence.log_lower[side]
-            + priors.log_pair((elbow, wrist), normalised[elbow], normalised[wrist])
+            evidence.log_lower[side] + priors.log_pair_of_cells((elbow, wrist), cells[elbow], cells[wrist])
         )
     evidence.factors[key] = ([terms[name] for name in STATE_JOINTS], lower)
     return evidence.factors[key]
@@ -251,6 +279,10 @@ def _scaled_links(
     return before.scaled_links[key]
 
 
+_LOWER_ARMS = tuple((STATE_JOINTS.index(f"elbow_{side}"), STATE_JOINTS.index(f"wrist_{side}")) for side in SIDES)
+_WRISTS = (STATE_JOINTS.index("wrist_l"), STATE_JOINTS.index("wrist_r"))
+
+
 def arm_network(
     evidences: Sequence[FrameEvidence],
     priors: ArmPriors,
@@ -272,18 +304,16 @@ def arm_network(
         base = 4 * t
         terms, lower = frame_factors(evidence, priors)
         unary.extend(terms)
-        for k, side in enumerate(SIDES):
-            edges.append((base + STATE_JOINTS.index(f"elbow_{side}"),
-                          base + STATE_JOINTS.index(f"wrist_{side}")))
-            pairwise.append(lower[k])
+        edges.extend((base + elbow, base + wrist) for elbow, wrist in _LOWER_ARMS)
+        pairwise.extend(lower)
         if scaled:
             key = id(priors)
             if key not in evidence.scaled_lower:
                 evidence.scaled_lower[key] = [scaled_table(table, LOOPY_TABLE_DTYPE) for table in lower]
             scaled_pairwise.extend(evidence.scaled_lower[key])
         # Without a pair of wrists closer than a hand the edge would be constant: leave it out.
-        if np.any(evidence.log_wrist_pair):
-            edges.append((base + STATE_JOINTS.index("wrist_l"), base + STATE_JOINTS.index("wrist_r")))
+        if evidence.wrists_can_meet:
+            edges.append((base + _WRISTS[0], base + _WRISTS[1]))
             pairwise.append(evidence.log_wrist_pair)
             if scaled:
                 if evidence.scaled_wrist_pair is None:
@@ -339,8 +369,9 @@ def refine_shoulders(
     ) if open_sides else []
     for side, counts in zip(open_sides, upper_arms, strict=True):
         shoulders, elbow, counts = obs.shoulders[side], arm[side], counts[0, :, 0]
-        prior = priors.log_pair(
-            (f"shoulder_{side}", f"elbow_{side}"), person.normalise(shoulders), person.normalise(elbow)
+        prior = priors.log_pair_of_cells(
+            (f"shoulder_{side}", f"elbow_{side}"), evidence.grid_cells(priors.grid)[f"shoulder_{side}"],
+            priors.grid.index(person.normalise(elbow)),
         )[:, 0]
         hypothesis = np.log(obs.shoulder_scores.get(side, np.ones(len(shoulders))))
         refined[side] = shoulders[
@@ -440,7 +471,8 @@ def infer_arms(
         view_scores=scores,
         joints=joints,
         chosen=chosen,
-        beliefs={name: result.beliefs[record[k]] for k, name in enumerate(STATE_JOINTS)},
+        # Only the reported nodes' (result.beliefs exponentiates every node's).
+        beliefs={name: np.exp(result.log_beliefs[record[k]]) for k, name in enumerate(STATE_JOINTS)},
         history={name: result.history[record[k]] for k, name in enumerate(STATE_JOINTS)},
         iterations=result.iterations,
         converged=result.converged,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 from typing import Literal
@@ -118,22 +119,29 @@ point); anything further out cannot be a visible joint."""
 
 
 def usable_candidates(
-    joint: JointCandidates, shape: tuple[int, int], margin: float = IMAGE_MARGIN
-) -> tuple[np.ndarray, np.ndarray]:
-    """A joint's candidate points (``K × 2``, float64) and scores without the unusable ones.
+    joints: Sequence[JointCandidates], shape: tuple[int, int], margin: float = IMAGE_MARGIN
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per joint, its candidate points (``K × 2``, float64) and scores without the unusable ones.
 
     A candidate is dropped when its position or score is not finite (NaN, inf) or it lies more
     than ``margin`` pixels outside the ``height × width`` image (``shape``), i.e. outside
     ``[-margin, width + margin] × [-margin, height + margin]``: downstream, the prior grid's
-    index of a NaN is garbage and a far-off point only wastes a state.
+    index of a NaN is garbage and a far-off point only wastes a state. All joints are tested in
+    one pass: a frame's joints have a few candidates each, and the tests' fixed cost is most of it.
     """
-    points = np.asarray(joint.points, dtype=np.float64).reshape(-1, 2)
-    scores = np.asarray(joint.scores, dtype=np.float64).reshape(-1)
+    points = [np.asarray(joint.points, dtype=np.float64).reshape(-1, 2) for joint in joints]
+    scores = [np.asarray(joint.scores, dtype=np.float64).reshape(-1) for joint in joints]
+    counts = [len(p) for p in points]
+    if counts != [len(s) for s in scores]:
+        raise ValueError(f"candidates with {counts} points but {[len(s) for s in scores]} scores")
+    all_points, all_scores = np.concatenate(points), np.concatenate(scores)
     height, width = shape
-    keep = np.all(np.isfinite(points), axis=1) & np.isfinite(scores)
-    keep &= (points[:, 0] >= -margin) & (points[:, 0] <= width + margin)
-    keep &= (points[:, 1] >= -margin) & (points[:, 1] <= height + margin)
-    return points[keep], scores[keep]
+    keep = np.all(np.isfinite(all_points), axis=1) & np.isfinite(all_scores)
+    keep &= (all_points[:, 0] >= -margin) & (all_points[:, 0] <= width + margin)
+    keep &= (all_points[:, 1] >= -margin) & (all_points[:, 1] <= height + margin)
+    bounds = np.cumsum([0, *counts]).tolist()
+    return [(p[keep[lo:hi]], s[keep[lo:hi]])
+            for p, s, lo, hi in zip(points, scores, bounds, bounds[1:], strict=False)]
 
 
 MIN_GIRDLE_SCORE = 1e-3
@@ -149,15 +157,13 @@ def observation_from_messages(
     Unusable candidates (:func:`usable_candidates`) are dropped first, for every joint including
     the girdle, so a joint left with none takes the missing-joint path.
     """
-    shape = energy.mask.shape[:2]
-    usable = {}
-    for name in (*STATE_JOINTS, *GIRDLE_JOINTS):
-        if name not in candidates.joints:
-            return None
-        points, scores = usable_candidates(candidates.joints[name], shape)
-        if len(points) == 0:
-            return None
-        usable[name] = (points, scores)
+    names = (*STATE_JOINTS, *GIRDLE_JOINTS)
+    if any(name not in candidates.joints for name in names):
+        return None
+    usable = dict(zip(names, usable_candidates([candidates.joints[name] for name in names],
+                                                energy.mask.shape[:2]), strict=True))
+    if any(len(points) == 0 for points, _ in usable.values()):
+        return None
     shoulders, shoulder_scores = {}, {}
     for name in GIRDLE_JOINTS:
         points, scores = usable[name]

@@ -119,6 +119,9 @@ class ArmPriors:
     training_clips: list[str] = field(default_factory=list)
     details: dict[str, object] = field(default_factory=dict)
     _log_marginals: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _log_tables: dict[tuple[str, str], np.ndarray] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     @classmethod
     def uniform(cls, view: str, grid: PriorGrid | None = None) -> ArmPriors:
@@ -130,12 +133,24 @@ class ArmPriors:
 
     def log_pair(self, pair: tuple[str, str], points_i: np.ndarray, points_j: np.ndarray) -> np.ndarray:
         """``log P_ij`` of every pair of normalised candidate positions (``Ka × Kb``)."""
-        table = self.tables[pair]
-        return np.log(table[self.grid.index(points_i)[:, None], self.grid.index(points_j)[None, :]])
+        return self.log_pair_of_cells(pair, self.grid.index(points_i), self.grid.index(points_j))
+
+    def log_pair_of_cells(self, pair: tuple[str, str], cells_i: np.ndarray, cells_j: np.ndarray) -> np.ndarray:
+        """:meth:`log_pair` of positions already on the grid (their :meth:`PriorGrid.index`): a
+        frame's cells serve every view of the same grid."""
+        if pair not in self._log_tables:
+            # The log of the whole table once: numpy's log of an entry does not depend on the
+            # array it is taken in, so this equals the log of the entries looked up.
+            self._log_tables[pair] = np.log(self.tables[pair])
+        return self._log_tables[pair][cells_i[:, None], cells_j[None, :]]
 
     def log_marginal(self, joint: str, points: np.ndarray) -> np.ndarray:
         """``log P(s_i)`` of normalised positions: the marginal of ``P_ij`` over the other joint,
         averaged over the tables that hold the joint."""
+        return self.log_marginal_of_cells(joint, self.grid.index(points))
+
+    def log_marginal_of_cells(self, joint: str, cells: np.ndarray) -> np.ndarray:
+        """:meth:`log_marginal` of positions already on the grid (their :meth:`PriorGrid.index`)."""
         if joint not in self._log_marginals:
             marginals = []
             for pair, table in self.tables.items():
@@ -146,7 +161,7 @@ class ArmPriors:
             if not marginals:
                 raise KeyError(f"no prior table holds joint {joint!r}")
             self._log_marginals[joint] = np.log(np.mean(marginals, axis=0))
-        return self._log_marginals[joint][self.grid.index(points)]
+        return self._log_marginals[joint][cells]
 
     def header(self) -> dict[str, object]:
         return {

@@ -150,3 +150,52 @@ def test_band_contrast_tells_a_limb_from_a_blob():
     assert abs(limb_band_contrast(blob, top, bottom, width=6.0)[0, 0]) <= 37 < along / 5
     across = limb_band_contrast(band, np.array([[12.0, 30.0]]), np.array([[48.0, 30.0]]), width=6.0)
     assert across[0, 0] < along / 10  # crossing the band, the flanks hold as much of it
+
+
+@pytest.mark.parametrize("n_starts", [3, 12])  # few pairs (one run per width), and many
+def test_axis_aligned_limbs_between_pixel_centres_count_nothing_beside_longer_ones(n_starts):
+    # An exactly horizontal or vertical limb shorter than a pixel, between two centres, spans no
+    # line at all; counted in one run with limbs that span many, it must still count 0.
+    rng = np.random.default_rng(n_starts)
+    mask = np.ones((60, 80), np.uint8)
+    starts = rng.integers(10, 50, (n_starts, 2)) + 0.4
+    ends = np.concatenate([starts + [[0.14, 0.0]], starts + [[0.0, -0.3]], rng.uniform(0, 60, (n_starts, 2))])
+    fast = limb_counts([(mask, 8.0), (mask, 24.0)], [Limb(starts, ends)])[0]
+    for layer, width in zip(fast, (8.0, 24.0), strict=True):
+        np.testing.assert_array_equal(layer, limb_pixel_counts_brute_force(mask, starts, ends, width))
+    short = np.arange(n_starts)
+    assert fast[:, short, short].max() == 0 and fast[:, short, short + n_starts].max() == 0
+
+
+def test_limbs_sharing_end_points_count_as_one_at_a_time():
+    # Two sides' wrists may hold the same detected hand: pairs are still told apart (each its
+    # own rectangle), and an integer grid of shared points still shares its shapes.
+    rng = np.random.default_rng(12)
+    mask = (rng.random((70, 90)) < 0.4).astype(np.uint8)
+    hands = rng.uniform(0, 70, (3, 2))
+    elbows_l, elbows_r = rng.uniform(0, 70, (20, 2)), rng.uniform(0, 70, (18, 2))
+    wrists_l = np.concatenate([hands, rng.uniform(0, 70, (15, 2))])
+    wrists_r = np.concatenate([rng.uniform(0, 70, (14, 2)), hands])
+    grid = np.stack(np.meshgrid(np.arange(5, 65, 6.0), np.arange(5, 65, 6.0)), -1).reshape(-1, 2)
+    limbs = [Limb(elbows_l, wrists_l, 40.0), Limb(elbows_r, wrists_r, 40.0), Limb(grid, grid, 20.0)]
+    layers = [(mask, 5.0), (mask, 15.0)]
+    together = limb_counts(layers, limbs)
+    for limb, counts in zip(limbs, together, strict=True):
+        np.testing.assert_array_equal(counts, limb_counts(layers, [limb])[0])
+        for layer, (_, width) in zip(counts, layers, strict=True):
+            np.testing.assert_array_equal(
+                layer, limb_pixel_counts_brute_force(mask, limb.starts, limb.ends, width, limb.max_length)
+            )
+
+
+@pytest.mark.parametrize("shape", [(40, 60), (300, 20), (20, 600), (256, 256)])
+def test_prefix_sums_count_the_set_pixels_before_each_column_and_row(shape):
+    # Sums are taken in 8-bit runs of 255 lines and carried: lines longer than that, nearly
+    # full, must still count exactly.
+    rng = np.random.default_rng(sum(shape))
+    mask = (rng.random(shape) < 0.9).astype(np.uint8)
+    sums = MotionPixelSums.from_mask(mask)
+    for table, image in ((sums.rows, mask), (sums.columns, mask.T)):
+        expected = np.concatenate([np.zeros((len(image), 1), int), np.cumsum(image, axis=1)], axis=1)
+        np.testing.assert_array_equal(table, expected)
+    np.testing.assert_array_equal(MotionPixelSums.from_mask(mask, margin=2).rows, sums.rows)

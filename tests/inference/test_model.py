@@ -16,6 +16,7 @@ from plugins.inference.model import (
     FrameObservation,
     arm_network,
     frame_evidence,
+    frame_factors,
     infer_arms,
 )
 from plugins.inference.priors import ArmPriors
@@ -220,3 +221,28 @@ def test_a_girdle_hypothesis_prior_holds_the_shoulder_when_the_arm_gives_no_evid
     estimate = infer_arms([frame_evidence(obs, EvidenceParams())], {"front": ArmPriors.uniform("front")})
     for side in "lr":
         np.testing.assert_allclose(estimate.joints[f"shoulder_{side}"], obs.shoulders[side][expected])
+
+
+def test_priors_looked_up_at_a_frames_cells_equal_those_at_its_positions(priors):
+    # The frame's grid cells are found once for every view, and the log tables taken once: the
+    # terms must equal, to the bit, looking each view's priors up at the normalised positions.
+    rng = np.random.default_rng(5)
+    obs = observation(random_pose(rng), candidates=rng.uniform([0, 0], [320, 240], (40, 2)))
+    obs.shoulders = {side: np.concatenate([obs.shoulders[side], rng.normal(obs.shoulders[side], 6.0, (4, 2))])
+                     for side in "lr"}
+    evidence = frame_evidence(obs, EvidenceParams())
+    other = truth_priors([random_pose(rng) for _ in range(500)], view="left")
+    for view_priors in (priors, other):
+        terms, lower = frame_factors(evidence, view_priors)
+        person = obs.person
+        for k, side in enumerate("lr"):
+            shoulder, elbow, wrist = f"shoulder_{side}", f"elbow_{side}", f"wrist_{side}"
+            elbows, wrists = person.normalise(obs.candidates[elbow]), person.normalise(obs.candidates[wrist])
+            upper = view_priors.log_pair((shoulder, elbow), person.normalise(obs.shoulders[side][:1]), elbows)[0]
+            expected = evidence.log_upper[side] + upper - view_priors.log_marginal(elbow, elbows)
+            np.testing.assert_array_equal(terms[STATE_JOINTS.index(elbow)], expected)
+            table = view_priors.tables[(elbow, wrist)]
+            looked_up = np.log(table[view_priors.grid.index(elbows)[:, None], view_priors.grid.index(wrists)[None]])
+            np.testing.assert_array_equal(lower[k], evidence.log_lower[side] + looked_up)
+        shoulders = evidence.grid_cells(view_priors.grid)["shoulder_l"]
+        np.testing.assert_array_equal(shoulders, view_priors.grid.index(person.normalise(obs.shoulders["l"])))

@@ -117,7 +117,7 @@ def test_usable_candidates_drop_non_finite_and_off_image_points():
                          [321, 0], [50, 60]], np.float32),
         scores=np.array([1, 1, 1, 1, 1, 1, 1, np.nan], np.float32),
     )
-    points, scores = usable_candidates(joint, (240, 320))
+    ((points, scores),) = usable_candidates([joint], (240, 320))
     # Within the 1-px margin stays; NaN/inf positions, a NaN score and far-off points go.
     np.testing.assert_array_equal(points, [[10, 10], [-0.5, 240.5], [321, 0]])
     assert points.dtype == np.float64 and len(scores) == 3
