@@ -22,12 +22,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from plugins.features.skin import (
-    PRIOR_CRCB_COVARIANCE,
-    PRIOR_CRCB_MEAN,
-    CrCbGaussian,
-    crcb_likelihood,
-)
+from plugins.features.skin import CHROMA_SCALE, PRIOR_CRCB_COVARIANCE, PRIOR_CRCB_MEAN
 from plugins.messages import Frame
 from plugins.messages.features import Face, Faces
 from workbench import Context, Input, Kind, Node, Output
@@ -53,10 +48,60 @@ def cascade(kind: str) -> cv2.CascadeClassifier:
     return classifier
 
 
+SKIN_MIN_LUMA = 30.0
+"""Luma under which a pixel's chroma is quantisation noise and it scores no skin (the default of
+``plugins.features.skin.crcb_likelihood``)."""
+
+OPENING = np.ones((3, 3), np.uint8)
+"""Structuring element of the opening that removes single-pixel skin speckle."""
+
+
+def grey_of(image: np.ndarray) -> np.ndarray:
+    """The grey image of a BGR (or already grey) image."""
+    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+
+
 def equalised_grey(image: np.ndarray) -> np.ndarray:
     """Grey image with contrast-limited adaptive histogram equalisation (8×8 tiles, clip 2)."""
-    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
-    return cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(grey)
+    return cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(grey_of(image))
+
+
+def prior_chroma_offsets() -> tuple[np.ndarray, np.ndarray]:
+    """Lookup tables of the normalised chroma less the generic skin prior's mean, by ``Y · 256 + C``.
+
+    Returns the Cr and the Cb offsets (65536 float32 each). They are computed by the float32
+    operations of ``normalised_chroma`` and ``crcb_likelihood`` in the same order, so a gather
+    gives their per-pixel values bit for bit.
+    """
+    luma = np.arange(256, dtype=np.float32)
+    scale = np.float32(CHROMA_SCALE) / np.maximum(luma, SKIN_MIN_LUMA)
+    chroma = (luma - np.float32(128.0))[None, :] * scale[:, None]
+    cr_offset, cb_offset = ((chroma - np.float32(mean)).reshape(-1) for mean in PRIOR_CRCB_MEAN)
+    return cr_offset, cb_offset
+
+
+PRIOR_CR_OFFSET, PRIOR_CB_OFFSET = prior_chroma_offsets()
+PRIOR_PRECISION = np.linalg.inv(PRIOR_CRCB_COVARIANCE).astype(np.float32)
+
+
+def prior_skin_likelihood(image: np.ndarray) -> np.ndarray:
+    """Per-pixel skin likelihood of a BGR image under the generic prior (H×W float32).
+
+    Equal, bit for bit, to ``crcb_likelihood(image, CrCbGaussian(PRIOR_CRCB_MEAN,
+    PRIOR_CRCB_COVARIANCE))`` at under half its cost: the normalised chroma is two gathers from
+    :func:`prior_chroma_offsets`' tables instead of float conversions and a division on strided
+    channels; the Mahalanobis distance keeps its operations and their order.
+    """
+    luma, cr, cb = cv2.split(cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb))
+    row = luma.astype(np.intp)
+    row <<= 8
+    dcr = PRIOR_CR_OFFSET.take(row | cr)
+    dcb = PRIOR_CB_OFFSET.take(row | cb)
+    p = PRIOR_PRECISION
+    d2 = p[0, 0] * dcr * dcr + 2 * p[0, 1] * dcr * dcb + p[1, 1] * dcb * dcb
+    likelihood = np.exp(-0.5 * d2)
+    likelihood[luma < SKIN_MIN_LUMA] = 0.0
+    return likelihood
 
 
 @dataclass(frozen=True)
@@ -122,9 +167,8 @@ def skin_head_detections(
     ``min_fill`` of its bounding box (π/4 ≈ 0.79 for a disc) and has an aspect ratio under
     ``max_aspect``; a forearm does neither. ``score`` is the blob's fill ratio.
     """
-    prior = CrCbGaussian(PRIOR_CRCB_MEAN, PRIOR_CRCB_COVARIANCE)
-    skin = (crcb_likelihood(image, prior) >= threshold).astype(np.uint8)
-    skin = cv2.morphologyEx(skin, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    skin = (prior_skin_likelihood(image) >= threshold).astype(np.uint8)
+    skin = cv2.morphologyEx(skin, cv2.MORPH_OPEN, OPENING)
     _, _, stats, _ = cv2.connectedComponentsWithStats(skin, connectivity=8)
     x, y, w, h, area = (stats[1:, i].astype(float) for i in range(5))
     fill = area / np.maximum(w * h, 1)
@@ -270,13 +314,15 @@ class FaceTracker:
             x0, y0, x1, y1 = (
                 (0, 0, image.shape[1], image.shape[0]) if self.box is None else self._window(self.box, image.shape[:2])
             )
-            found = [
-                Detection((d.box[0] + x0, d.box[1] + y0, d.box[2], d.box[3]), d.score, d.source)
-                for d in skin_head_detections(image[y0:y1, x0:x1], min_area=p.min_head_area)
-            ]
+            # A track coasting out of the frame predicts a window wholly outside it: no head there.
+            if x1 > x0 and y1 > y0:
+                found = [
+                    Detection((d.box[0] + x0, d.box[1] + y0, d.box[2], d.box[3]), d.score, d.source)
+                    for d in skin_head_detections(image[y0:y1, x0:x1], min_area=p.min_head_area)
+                ]
         return found
 
-    def _accept(self, grey: np.ndarray, detection: Detection) -> Face:
+    def _accept(self, image: np.ndarray, detection: Detection) -> Face:
         p = self.params
         x, y, w, h = detection.box
         if self.box is not None:
@@ -288,9 +334,10 @@ class FaceTracker:
             x, y = centre[0] - w / 2, centre[1] - h / 2
         self.box = (x, y, w, h)
         ix, iy = int(round(x)), int(round(y))
-        patch = grey[max(0, iy) : iy + int(round(h)), max(0, ix) : ix + int(round(w))]
-        if patch.size and min(patch.shape) >= 4:
-            self.template = patch.copy()
+        # Only the template's pixels are made grey: the whole frame's grey is wanted only to coast.
+        patch = image[max(0, iy) : iy + int(round(h)), max(0, ix) : ix + int(round(w))]
+        if min(patch.shape[:2]) >= 4:
+            self.template = grey_of(patch).copy()
         self.source, self.view, self.missed, self.lost_for = detection.source, detection.view, 0, 0
         return Face(
             x=x, y=y, w=w, h=h, score=detection.score, source=detection.source,
@@ -301,18 +348,24 @@ class FaceTracker:
     def _encloses(self) -> str:
         return "head" if self.source == "skin_head" else "face"
 
-    def _coast(self, grey: np.ndarray) -> Face | None:
+    def _lose(self) -> None:
+        """End the track; the next one starts at rest, not at the speed this one ended with."""
+        self.box = None
+        self.velocity = np.zeros(2)
+
+    def _coast(self, image: np.ndarray) -> Face | None:
         assert self.box is not None
         p = self.params
         self.missed += 1
         if self.missed > p.max_missed or self.template is None:
-            self.box = None
-            return None
+            return self._lose()
         predicted = _centre(self.box) + self.velocity
-        matched, score = match_template(grey, self.template, tuple(predicted), radius=0.5 * self.box[2] + 2)
+        # Template matching (normalised cross-correlation) needs no equalisation: plain grey.
+        matched, score = match_template(
+            grey_of(image), self.template, tuple(predicted), radius=0.5 * self.box[2] + 2
+        )
         if score < p.min_match:
-            self.box = None
-            return None
+            return self._lose()
         self.velocity = 0.5 * self.velocity + 0.5 * (_centre(matched) - _centre(self.box))
         self.box = matched
         x, y, w, h = matched
@@ -322,11 +375,9 @@ class FaceTracker:
 
     def step(self, image: np.ndarray) -> Face | None:
         """Detect and track in the next frame; the face, or None when there is none."""
-        # Template matching (normalised cross-correlation) needs no equalisation: plain grey.
-        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
         found = self._detections(image)
         if self.box is None:
-            return self._accept(grey, found[0]) if found else None
+            return self._accept(image, found[0]) if found else None
         predicted = _centre(self.box) + self.velocity
         size = self.box[2]
         near = [
@@ -337,13 +388,12 @@ class FaceTracker:
         # Every search elsewhere updates the pending face, so a face that is not seen again is dropped.
         confirmed = self.source == "skin_head" and self.searched_elsewhere and self._confirmed_elsewhere(found)
         if near and not confirmed:
-            return self._accept(grey, min(near, key=lambda d: np.linalg.norm(_centre(d.box) - predicted)))
+            return self._accept(image, min(near, key=lambda d: np.linalg.norm(_centre(d.box) - predicted)))
         if confirmed:
             # A real face, seen in consecutive frames, outranks a head guessed from skin colour.
-            self.velocity = np.zeros(2)
-            self.box = None
-            return self._accept(grey, found[0])
-        return self._coast(grey)
+            self._lose()
+            return self._accept(image, found[0])
+        return self._coast(image)
 
     def _confirmed_elsewhere(self, found: list[Detection]) -> bool:
         best = next((d for d in found if d.source != "skin_head"), None)
