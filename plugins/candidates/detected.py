@@ -107,22 +107,23 @@ def far_borders(
 
 
 def motion_mask(energy: np.ndarray) -> np.ndarray:
-    """The motion pixels of ``energy`` as float32 0/1, the image :func:`far_borders` samples:
-    remapped as float32, the samples need no conversion to be summed."""
-    return (np.asarray(energy) > 0).astype(np.float32)
+    """The motion pixels of ``energy`` as uint8 0/1, the image :func:`far_borders` samples (the
+    comparison's bytes as they are, not a converted copy)."""
+    return (np.asarray(energy) > 0).view(np.uint8)
 
 
 @dataclass(frozen=True)
 class Rectangles:
     """The sample offsets of :func:`far_borders`' rotated rectangles, made once a frame for all
-    pivots: ``dx, dy`` A × R × U, ``u`` the U lateral offsets, rows ``step`` px apart, and the
-    angles' cosines and sines."""
+    pivots: ``offsets`` R × (A·U·2), each row's (dx, dy) pairs angle by angle (rows outermost,
+    so that every per-row step of :func:`_far_borders` runs over all rectangles at once);
+    ``across`` 2 × U, the weights that sum a row's samples (ones) and their lateral offsets;
+    rows ``step`` px apart; the angles' cosines and sines."""
 
     cos: np.ndarray
     sin: np.ndarray
-    dx: np.ndarray
-    dy: np.ndarray
-    u: np.ndarray
+    offsets: np.ndarray
+    across: np.ndarray
     step: float
 
 
@@ -131,95 +132,174 @@ def rectangles(length: float, width: float, n_angles: int, samples_across: int =
     angles = np.linspace(0.0, 2 * np.pi, n_angles, endpoint=False)
     step = max(1.0, width / samples_across)
     dx, dy, u = rectangle_offsets(angles, length, width, step)
-    return Rectangles(np.cos(angles), np.sin(angles), dx, dy, u, step)
+    offsets = np.stack([dx, dy], axis=-1).transpose(1, 0, 2, 3).reshape(dx.shape[1], -1)
+    return Rectangles(np.cos(angles), np.sin(angles), offsets, np.stack([np.ones_like(u), u]), step)
 
 
 def _far_borders(
     moving: np.ndarray, pivots: np.ndarray, shapes: Rectangles, min_fill: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`far_borders` on the :func:`motion_mask` ``moving`` and the rectangles ``shapes``."""
+    """:func:`far_borders` on the :func:`motion_mask` ``moving`` and the rectangles ``shapes``.
+
+    Rectangle ``k`` is pivot ``k // A`` at angle ``k % A``. Its samples are taken row by row
+    (R × rectangles × U), so the sums across, the runs and the running sums along each rectangle
+    are whole-array steps over all rectangles, not a short loop per rectangle.
+    """
     pivots = np.asarray(pivots, np.float32).reshape(-1, 2)
     empty = np.zeros((0, 2), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64)
     if len(pivots) == 0:
         return empty
-    n_angles, n_rows, n_across = shapes.dx.shape
-    map_x = (pivots[:, 0, None, None, None] + shapes.dx[None]).reshape(len(pivots) * n_angles, -1)
-    map_y = (pivots[:, 1, None, None, None] + shapes.dy[None]).reshape(len(pivots) * n_angles, -1)
-    sampled = cv2.remap(
-        moving, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0
-    ).reshape(-1, n_across)
-    per_row = (sampled @ np.ones(n_across, np.float32)).reshape(-1, n_rows)
-    lateral_row = (sampled @ shapes.u).reshape(-1, n_rows)
-    # Runs of occupied rows: with a still row padded at both ends, occupancy steps up at a run's
-    # first row and down after its last, alternately, and np.nonzero lists the steps in
-    # (rectangle, row) order, so they pair up start, end, start, end, …
-    padded = np.zeros((len(per_row), n_rows + 2), np.int8)
-    padded[:, 1:-1] = per_row > 0
-    rect, row = np.nonzero(np.diff(padded, axis=1))
-    rect, start, end = rect[0::2], row[0::2], row[1::2] - 1
-    pixels, lateral_sum = np.cumsum(per_row, axis=1), np.cumsum(lateral_row, axis=1)
-    area = pixels[rect, end] - pixels[rect, start] + per_row[rect, start]
+    n_rows, n_across = len(shapes.offsets), len(shapes.across[0])
+    n_angles = shapes.offsets.shape[1] // (2 * n_across)
+    n_rects = len(pivots) * n_angles
+    # Row by row of all rectangles: one addition of each pivot, repeated as (x, y) pairs, places
+    # both coordinates of the row's samples (remap's two-channel map, pivots × angles × across),
+    # and their sums give each rectangle's motion pixels in the row and the sum of their lateral
+    # offsets. A row at a time keeps the map small and reused: a map of every sample at once is
+    # a megabyte of fresh memory, whose page faults cost as much as the remap.
+    rows = np.empty((2, n_rows, n_rects), np.float32)
+    repeated, at = np.tile(pivots, n_angles * n_across), np.empty((len(pivots), shapes.offsets.shape[1]), np.float32)
+    for row in range(n_rows):
+        np.add(shapes.offsets[row], repeated, out=at)
+        sampled = cv2.remap(
+            moving, at.reshape(-1, n_across, 2), None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
+        rows[:, row] = shapes.across @ sampled.T.astype(np.float32)
+    # Runs of occupied rows: with a still row padded at both ends, occupancy changes at a run's
+    # first row and after its last, alternately; listed rectangle by rectangle (the transpose),
+    # the changes pair up start, end, start, end, …
+    padded = np.zeros((n_rows + 2, n_rects), np.uint8)
+    np.greater(rows[0], 0, out=padded[1:-1], casting="unsafe")
+    changes = np.flatnonzero(cv2.transpose(np.not_equal(padded[1:], padded[:-1]).view(np.uint8)).view(bool))
+    rect = changes[0::2] // (n_rows + 1)
+    start, end = changes[0::2] - rect * (n_rows + 1), changes[1::2] - rect * (n_rows + 1) - 1
+    at_start, at_end = start * n_rects + rect, end * n_rects + rect
+    first_pixels, first_lateral = rows.reshape(2, -1)[:, at_start]
+    # The rows become running sums down each rectangle, in place, added in the same order as
+    # np.cumsum along it (each run's first row, needed as it was, is taken above).
+    for row in range(1, n_rows):
+        np.add(rows[:, row - 1], rows[:, row], out=rows[:, row])
+    pixels, lateral_sum = rows.reshape(2, -1)
+    area = pixels[at_end] - pixels[at_start] + first_pixels
     fill = area / float(n_rows * n_across)
     keep = fill >= min_fill
-    if not keep.any():
+    if not keep.all():
+        rect, end, area, fill, at_start, at_end, first_lateral = (
+            part[keep] for part in (rect, end, area, fill, at_start, at_end, first_lateral)
+        )
+    if len(rect) == 0:
         return empty
-    rect, start, end, area, fill = rect[keep], start[keep], end[keep], area[keep], fill[keep]
     far = end.astype(np.float32) * np.float32(shapes.step)
-    lateral = (lateral_sum[rect, end] - lateral_sum[rect, start] + lateral_row[rect, start]) / area
-    cos, sin = shapes.cos[rect % n_angles], shapes.sin[rect % n_angles]
-    origin = pivots[rect // n_angles]
-    points = np.stack(
-        [origin[:, 0] + far * cos - lateral * sin, origin[:, 1] + far * sin + lateral * cos], axis=1
-    ).astype(np.float32)
-    return points, fill.astype(np.float32), (rect // n_angles).astype(np.int64)
+    lateral = (lateral_sum[at_end] - lateral_sum[at_start] + first_lateral) / area
+    pivot, angle = np.divmod(rect, n_angles)
+    cos, sin = shapes.cos[angle], shapes.sin[angle]
+    points = np.empty((len(rect), 2), np.float32)
+    points[:, 0] = pivots[pivot, 0] + far * cos - lateral * sin
+    points[:, 1] = pivots[pivot, 1] + far * sin + lateral * cos
+    return points, fill, pivot
 
 
-def _of_pivots(
-    found: tuple[np.ndarray, np.ndarray, np.ndarray], first: int, count: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The candidates of :func:`far_borders` about pivots ``first … first + count − 1``, their
-    pivot indices counted from ``first``."""
+def _split(
+    found: tuple[np.ndarray, np.ndarray, np.ndarray], count: int
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]:
+    """The candidates of :func:`far_borders` about pivots ``0 … count − 1`` and about the rest,
+    each part's pivot indices counted from its first pivot."""
     points, scores, pivot = found
-    mine = (pivot >= first) & (pivot < first + count)
-    return points[mine], scores[mine], pivot[mine] - first
+    split = int(np.searchsorted(pivot, count))
+    return (points[:split], scores[:split], pivot[:split]), (points[split:], scores[split:], pivot[split:] - count)
 
 
 def suppress_near(
     points: np.ndarray, scores: np.ndarray, radius: float, limit: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Greedy non-maximum suppression: drop candidates within ``radius`` of a better one, then
-    keep at most ``limit`` of the best (the inference costs K² per limb)."""
+    keep at most ``limit`` of the best (the inference costs K² per limb). ``scores`` are float32
+    and not NaN; among equal scores the earlier candidate is the better."""
     if len(points) == 0:
         return points, scores
-    order = np.argsort(-scores, kind="stable")
-    points, scores = points[order], scores[order]
+    return suppress_near_each([(points, scores)], radius, limit)[0]
+
+
+def suppress_near_each(
+    sets: list[tuple[np.ndarray, np.ndarray]], radius: float, limit: int | None = None
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`suppress_near` of each ``(points, scores)`` of ``sets`` on its own, all in one pass:
+    at this size the per-call cost is most of it."""
+    points = np.concatenate([points for points, _ in sets])
+    scores = np.concatenate([scores for _, scores in sets])
+    group = np.repeat(np.arange(len(sets)), [len(points) for points, _ in sets])
+    if len(points) == 0:
+        return [(points, scores) for _ in sets]
+    order = _best_first(scores)
     # Only the best candidate of each cell of side radius/√2 competes (two in one cell are within
-    # the radius; greedy suppression is approximated). The greedy pass then takes the next
-    # ``block`` survivors' distances to all at once and walks them in order, so its numpy calls
-    # number about one per kept candidate (at most ``limit``), not one per test, and it never
-    # forms the K × K distances.
+    # the radius; greedy suppression is approximated).
     cell = np.floor(points / max(radius / np.sqrt(2.0), 1e-6)).astype(np.int64)
-    _, first = np.unique(cell[:, 0] * 1_000_003 + cell[:, 1], return_index=True)
-    left = np.sort(first)
-    x, y = points[left, 0], points[left, 1]
-    alive = np.ones(len(left), bool)
-    kept: list[int] = []
+    left = order[_first_of_each((cell[:, 0] * 1_000_003 + cell[:, 1])[order], group[order], len(sets))]
+    x, y, own = points[left, 0], points[left, 1], group[left]
+    # The greedy pass takes the next ``block`` survivors at once, their distances to the later
+    # survivors as bit masks over them (Python ints: bit i is left[i]; bits below the first tried
+    # are dead), and walks them in order, so it makes a few numpy calls per block, not one per kept
+    # candidate, and never forms the K × K distances. A set's candidates are no neighbours of
+    # another's, and a set that is full leaves the walk.
+    alive = (1 << len(left)) - 1
+    members = [int.from_bytes(np.packbits(own == index, bitorder="little").tobytes(), "little") for index in range(len(sets))]
+    kept: list[list[int]] = [[] for _ in sets]
     radius2 = radius * radius
-    block = 32 if limit is None else limit
-    while alive.any() and (limit is None or len(kept) < limit):
-        tried = np.flatnonzero(alive)[:block]
-        dx, dy = x[None, :] - x[tried, None], y[None, :] - y[tried, None]
-        far = dx * dx + dy * dy >= radius2
+    block = (32 if limit is None else limit) * len(sets)
+    sets_of = own.tolist()
+    while alive:
+        tried = _lowest_bits(alive, block)
+        first = int(tried[0])
+        dx, dy = x[None, first:] - x[tried, None], y[None, first:] - y[tried, None]
+        far = np.packbits(dx * dx + dy * dy >= radius2, axis=1, bitorder="little")
+        row_bytes, far = far.shape[1], far.tobytes()
         for row, index in enumerate(tried.tolist()):
-            if not alive[index]:
+            if not alive >> index & 1:
                 continue
-            kept.append(index)
-            alive &= far[row]
-            alive[index] = False
-            if len(kept) == limit:
-                break
-    chosen = left[kept]
-    return points[chosen], scores[chosen]
+            mine = kept[sets_of[index]]
+            mine.append(index)
+            beyond = int.from_bytes(far[row * row_bytes : (row + 1) * row_bytes], "little") << first
+            alive &= (beyond | ~members[sets_of[index]]) & ~(1 << index)
+            if len(mine) == limit:
+                alive &= ~members[sets_of[index]]
+    return [(points[left[chosen]], scores[left[chosen]]) for chosen in kept]
+
+
+def _best_first(scores: np.ndarray) -> np.ndarray:
+    """The stable descending order of float32 ``scores``: ``np.argsort(-scores, kind="stable")``.
+
+    Each score's bits, turned into an integer of the same order, and its index make one int64
+    key per candidate, all distinct, so numpy's fast unstable sort gives the stable order.
+    """
+    bits = (scores.astype(np.float32) + np.float32(0.0)).view(np.int32)  # -0 → +0
+    descending = ~(bits ^ ((bits >> 31) & 0x7FFFFFFF))
+    return np.sort((descending.astype(np.int64) << 32) | np.arange(len(scores))) & 0xFFFFFFFF
+
+
+_INT64_MAX = int(np.iinfo(np.int64).max)
+
+
+def _first_of_each(keys: np.ndarray, groups: np.ndarray, n_groups: int) -> np.ndarray:
+    """The indices of the first occurrence of each distinct (group, key) of the int64 ``keys``
+    and ``groups`` (0 … n_groups − 1), ascending."""
+    index_bits = len(keys).bit_length()
+    if max(-int(keys.min()), int(keys.max())) >= (_INT64_MAX >> index_bits) // n_groups - 1:
+        # Cells too many to pair with the indices in one int64.
+        _, first = np.unique(np.stack([groups, keys], axis=1), axis=0, return_index=True)
+        return np.sort(first)
+    # (Key, group) above the index bits: distinct, ordered by key, group and index, so a fast
+    # sort puts each pair's occurrences together, its first ahead.
+    paired = np.sort(((keys * n_groups + groups) << index_bits) | np.arange(len(keys)))
+    pair = paired >> index_bits
+    first = np.ones(len(keys), bool)
+    np.not_equal(pair[1:], pair[:-1], out=first[1:])
+    return np.sort(paired[first] & ((1 << index_bits) - 1))
+
+
+def _lowest_bits(mask: int, count: int) -> np.ndarray:
+    """The positions of the lowest ``count`` set bits of ``mask``, ascending."""
+    as_bytes = np.frombuffer(mask.to_bytes((mask.bit_length() + 7) // 8, "little"), np.uint8)
+    return np.flatnonzero(np.unpackbits(as_bytes, bitorder="little"))[:count]
 
 
 def wrist_candidates(
@@ -282,35 +362,40 @@ def detected_candidates(
     Near-duplicates (within ``suppress_of_upper_arm`` upper arms of a better candidate) are
     suppressed and at most ``max_elbows`` / ``max_wrists`` kept, skin wrists first.
     """
-    girdles, priors = girdle_hypotheses(girdle, head) if hypotheses else ([girdle], np.ones(1))
+    if hypotheses:
+        girdles, priors = girdle_hypotheses(girdle, head)
+    else:
+        girdles, priors = np.stack([girdle.left, girdle.right])[None], np.ones(1)
+    priors = priors.astype(np.float32)
     length, width = length_of_upper_arm * girdle.upper_arm, width_of_arm * girdle.arm_width
     radius = suppress_of_upper_arm * girdle.upper_arm
     moving, shapes = motion_mask(energy), rectangles(length, width, n_angles)
     # Both arms' rectangles go through one far_borders call per joint, the per-call cost being
     # most of it at this size; its candidates come pivot by pivot, so each side's are its pivots'.
-    shoulders = {side: np.stack([g.shoulder(side) for g in girdles]).astype(np.float32) for side in SIDES}
-    found = _far_borders(moving, np.vstack(list(shoulders.values())), shapes, min_fill)
+    shoulders = girdles.transpose(1, 0, 2).astype(np.float32)
+    by_side = _split(_far_borders(moving, shoulders.reshape(-1, 2), shapes, min_fill), len(girdles))
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    kept = suppress_near_each([(side_shoulders, priors) for side_shoulders in shoulders], radius)
+    out.update((f"shoulder_{side}", found) for side, found in zip(SIDES, kept, strict=True))
+    kept = suppress_near_each([(points, scores * priors[pivot]) for points, scores, pivot in by_side], radius, max_elbows)
     elbows: dict[str, np.ndarray] = {}
-    for first, side in zip((0, len(girdles)), SIDES, strict=True):
-        out[f"shoulder_{side}"] = suppress_near(shoulders[side], priors.astype(np.float32), radius)
-        points, scores, pivot = _of_pivots(found, first, len(girdles))
-        chosen, chosen_scores = suppress_near(points, scores * priors[pivot].astype(np.float32), radius, max_elbows)
+    for side, (chosen, chosen_scores) in zip(SIDES, kept, strict=True):
         if rest_candidate:
             rest = girdle.shoulder(side) + np.array([0.0, girdle.upper_arm])
             chosen = np.vstack([chosen, rest[None]]).astype(np.float32)
             chosen_scores = np.append(chosen_scores, np.float32(0.0))
         out[f"elbow_{side}"] = (chosen, chosen_scores)
         elbows[side] = chosen
-    found = _far_borders(moving, np.vstack(list(elbows.values())), shapes, min_fill)
-    for first, side in zip((0, len(elbows["l"])), SIDES, strict=True):
+    by_side = _split(_far_borders(moving, np.vstack([elbows[side] for side in SIDES]), shapes, min_fill), len(elbows["l"]))
+    wrists = []
+    for side, (points, scores, _) in zip(SIDES, by_side, strict=True):
         skin, skin_scores = wrist_candidates(blobs, girdle.shoulder(side), reach_of_upper_arm * girdle.upper_arm)
-        points, scores, _ = _of_pivots(found, first, len(elbows[side]))
         # Skin wrists rank above every motion one (fill ≤ 1): HAND_SCORE + likelihood.
-        out[f"wrist_{side}"] = suppress_near(
+        wrists.append((
             np.vstack([skin, points]).astype(np.float32),
-            np.concatenate([HAND_SCORE + skin_scores, scores]).astype(np.float32), radius, max_wrists,
-        )
+            np.concatenate([HAND_SCORE + skin_scores, scores]).astype(np.float32),
+        ))
+    out.update((f"wrist_{side}", found) for side, found in zip(SIDES, suppress_near_each(wrists, radius, max_wrists), strict=True))
     return out
 
 

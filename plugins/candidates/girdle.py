@@ -92,7 +92,13 @@ DROPS = (1.0, 0.4)
 """Shoulder drop below the head as a share of the assumed: upright, bent toward the camera."""
 
 
-def girdle_hypotheses(girdle: Girdle, centre: np.ndarray) -> tuple[list[Girdle], np.ndarray]:
+LEAN_ROTATIONS = np.array(
+    [[[c, -s], [s, c]] for c, s in ((np.cos(np.radians(lean)), np.sin(np.radians(lean))) for lean in LEANS_DEG)]
+)
+"""The rotation matrix of each of :data:`LEANS_DEG`."""
+
+
+def girdle_hypotheses(girdle: Girdle, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The girdle under every lean × spread × drop of :data:`LEANS_DEG`, :data:`SPREADS`,
     :data:`DROPS`, about the head ``centre``; the upright girdle first.
 
@@ -102,18 +108,18 @@ def girdle_hypotheses(girdle: Girdle, centre: np.ndarray) -> tuple[list[Girdle],
 
     Returns
     -------
-    girdles : list of Girdle
+    shoulders : ndarray
+        H × 2 × 2: each hypothesis' (left, right) shoulder (x, y), lean by lean, then spread by
+        spread, then drop by drop.
     scores : ndarray
-        Prior score of each, in (0, 1].
+        H, the prior score of each, in (0, 1].
     """
     centre = np.asarray(centre, np.float64)
-    girdles, scores = [], []
-    for lean in LEANS_DEG:
-        c, s = np.cos(np.radians(lean)), np.sin(np.radians(lean))
-        rotation = np.array([[c, -s], [s, c]])
-        for spread in SPREADS:
-            for drop in DROPS:
-                moved = [centre + rotation @ ((shoulder - centre) * [spread, drop]) for shoulder in (girdle.left, girdle.right)]
-                girdles.append(Girdle(moved[0], moved[1], girdle.upper_arm, girdle.arm_width))
-                scores.append(c * abs(spread) * drop)
-    return girdles, np.asarray(scores)
+    scales = np.array([[[spread, drop]] for spread in SPREADS for drop in DROPS])
+    offsets = (np.stack([girdle.left, girdle.right]) - centre)[None] * scales
+    # A stack of matrix × column products is one matrix × vector product each, the same
+    # arithmetic as rotating each offset alone.
+    rotated = np.matmul(LEAN_ROTATIONS[:, None, None], offsets[None, ..., None])[..., 0]
+    shoulders = (centre + rotated).reshape(-1, 2, 2)
+    scores = LEAN_ROTATIONS[:, 0, 0, None, None] * np.abs(SPREADS)[:, None] * np.asarray(DROPS)
+    return shoulders, scores.reshape(-1)

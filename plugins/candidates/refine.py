@@ -56,9 +56,11 @@ def refine_shoulders(
     Markov network, normalised for length. A penalty of ``tie_break`` × (offset / radius) prefers
     the assumed shoulder among equally covered ones; with no motion near the arm it is kept.
 
-    All arms' rectangles go through one :func:`cv2.remap`, their x and y sample maps built apart
-    as along × across × candidate: with the candidates innermost numpy's loops run long, whereas
-    (x, y) or the dozen samples across innermost cost several times the remap itself.
+    All arms' rectangles are sampled together by :func:`cv2.remap`, a step along at a time, their
+    samples laid out as along × across × candidate: with the candidates innermost numpy's loops
+    run long, whereas (x, y) or the dozen samples across innermost cost several times the remap
+    itself. A sample's x and y are the real and imaginary parts of one complex64, so one addition
+    places both, and the result, viewed as float pairs, is remap's two-channel map.
 
     Returns
     -------
@@ -70,24 +72,46 @@ def refine_shoulders(
     shoulders = np.asarray(shoulders, np.float64).reshape(-1, 2)
     r = int(np.ceil(radius))
     dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
-    inside = dx**2 + dy**2 <= radius**2
+    inside = dx * dx + dy * dy <= radius**2
     offsets = np.stack([dx[inside], dy[inside]], axis=1).astype(np.float32)
     starts = (shoulders.astype(np.float32)[:, None] + offsets).reshape(-1, 2)
     axis = np.repeat(np.asarray(elbows, np.float32).reshape(-1, 2), len(offsets), axis=0) - starts
-    lengths = np.maximum(np.linalg.norm(axis, axis=1), 1e-6)
-    normal_x, normal_y = -axis[:, 1] / lengths, axis[:, 0] / lengths
-    t = np.linspace(0.0, 1.0, samples, dtype=np.float32)[:, None, None]
-    u = np.linspace(-width / 2, width / 2, max(2, int(round(width))), dtype=np.float32)[None, :, None]
-    map_x = (starts[:, 0] + t * axis[:, 0] + u * normal_x).reshape(-1, len(starts))
-    map_y = (starts[:, 1] + t * axis[:, 1] + u * normal_y).reshape(-1, len(starts))
-    moving = cv2.remap((np.asarray(energy) > 0).astype(np.float32), map_x, map_y, cv2.INTER_NEAREST)
-    coverage = moving.mean(axis=0).reshape(len(shoulders), len(offsets))
-    objective = coverage - tie_break * np.linalg.norm(offsets, axis=1) / max(radius, 1e-6)
+    lengths = np.maximum(_norms(axis), 1e-6)
+    normal = np.empty(len(starts), np.complex64)
+    normal.real, normal.imag = -axis[:, 1] / lengths, axis[:, 0] / lengths
+    t = np.linspace(0.0, 1.0, samples, dtype=np.float32)[:, None]
+    u = np.linspace(-width / 2, width / 2, max(2, int(round(width))), dtype=np.float32)[:, None]
+    # A real times x + i·y scales both coordinates exactly as apart (its zero imaginary part adds
+    # only zeros), and one complex addition adds both.
+    along = starts.view(np.complex64)[:, 0] + t * axis.view(np.complex64)[:, 0]
+    across = u * normal
+    # Sampled as bytes, which cv2.reduce sums without a conversion; the map one step along at a
+    # time, in one small buffer: a map of every sample at once is megabytes of fresh memory, whose
+    # page faults cost as much as the remap.
+    mask = (np.asarray(energy) > 0).view(np.uint8)
+    moving = np.empty((len(along) * len(across), len(starts)), np.uint8)
+    at = np.empty_like(across)
+    for step, row in enumerate(along):
+        np.add(row, across, out=at)
+        cv2.remap(
+            mask, at.view(np.float32).reshape(len(across), -1, 2), None, cv2.INTER_NEAREST,
+            dst=moving[step * len(across) : (step + 1) * len(across)],
+        )
+    # The share of each candidate's samples that move, divided as np.mean divides a float32 sum.
+    hits = cv2.reduce(moving, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[0]
+    coverage = (hits / len(moving)).astype(np.float32).reshape(len(shoulders), len(offsets))
+    objective = coverage - tie_break * _norms(offsets) / max(radius, 1e-6)
     best = np.argmax(objective, axis=1)
     arms = np.arange(len(shoulders))
     moved = coverage.max(axis=1) > 0
     refined = np.where(moved[:, None], starts.reshape(len(shoulders), -1, 2)[arms, best], shoulders)
     return refined, np.where(moved, coverage[arms, best], 0.0)
+
+
+def _norms(vectors: np.ndarray) -> np.ndarray:
+    """The length of each row of ``vectors``: ``np.linalg.norm(vectors, axis=1)``'s arithmetic
+    without its checks."""
+    return np.sqrt(np.add.reduce(vectors * vectors, axis=1))
 
 
 class RefineParams(BaseModel):

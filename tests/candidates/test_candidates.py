@@ -116,12 +116,23 @@ def test_refine_moves_the_shoulder_onto_the_moving_upper_arm():
 def test_girdle_hypotheses_start_upright_and_lean_about_the_head():
     girdle = shoulder_girdle((100, 50, 20, 20), "front", "face")
     head = np.array([110.0, 60.0])
-    girdles, scores = girdle_hypotheses(girdle, head)
-    assert np.allclose(girdles[0].left, girdle.left) and scores[0] == 1.0 and scores.max() == 1.0
+    shoulders, scores = girdle_hypotheses(girdle, head)
+    assert shoulders.shape == (18, 2, 2) and scores.shape == (18,)
+    assert np.allclose(shoulders[0], [girdle.left, girdle.right]) and scores[0] == 1.0 and scores.max() == 1.0
     offset = girdle.left - head
     c, s = np.cos(np.radians(45)), np.sin(np.radians(45))
     leaned = head + np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
-    assert any(np.allclose(g.left, leaned) for g in girdles)
+    assert any(np.allclose(left, leaned) for left in shoulders[:, 0])
+
+
+def test_without_hypotheses_the_assumed_girdle_is_the_only_shoulder():
+    girdle = shoulder_girdle((70, 10, 20, 20), "front", "face")
+    energy = arm_energy(girdle.left, girdle.left + [20, 15], girdle.left + [45, 10], width=8)
+    found = detected_candidates(girdle, np.array([80.0, 20.0]), energy, [], hypotheses=False)
+    for side in ("l", "r"):
+        points, scores = found[f"shoulder_{side}"]
+        assert points.tolist() == [girdle.shoulder(side).astype(np.float32).tolist()] and scores.tolist() == [1.0]
+    assert len(found["elbow_l"][0]) > 1  # motion elbows besides the hanging arm
 
 
 def test_elbow_beyond_a_moving_torso_patch_is_a_candidate():

@@ -8,13 +8,16 @@ import numpy as np
 import pytest
 
 from plugins.candidates.detected import (
+    _best_first,
+    _first_of_each,
     detected_candidates,
     far_borders,
     rectangle_offsets,
     suppress_near,
+    suppress_near_each,
 )
-from plugins.candidates.girdle import shoulder_girdle
-from plugins.candidates.refine import refine_shoulder, refine_shoulders
+from plugins.candidates.girdle import DROPS, LEANS_DEG, SPREADS, girdle_hypotheses, shoulder_girdle
+from plugins.candidates.refine import _norms, refine_shoulder, refine_shoulders
 
 
 def reference_refine(energy, shoulder, elbow, width, radius, samples=24, tie_break=0.05):
@@ -85,6 +88,19 @@ def reference_far_borders(energy, pivots, length, width, n_angles=36, min_fill=0
     return points, fill.astype(np.float32), rect // n_angles
 
 
+def reference_girdle_hypotheses(girdle, centre):
+    centre = np.asarray(centre, np.float64)
+    shoulders, scores = [], []
+    for lean in LEANS_DEG:
+        c, s = np.cos(np.radians(lean)), np.sin(np.radians(lean))
+        rotation = np.array([[c, -s], [s, c]])
+        for spread in SPREADS:
+            for drop in DROPS:
+                shoulders.append([centre + rotation @ ((shoulder - centre) * [spread, drop]) for shoulder in (girdle.left, girdle.right)])
+                scores.append(c * abs(spread) * drop)
+    return np.asarray(shoulders), np.asarray(scores)
+
+
 def moving_arms(seed, shape=(120, 160)):
     """Energy of a few thick random strokes and blotches, like a frame of a moving person."""
     rng = np.random.default_rng(seed)
@@ -146,3 +162,51 @@ def test_both_arms_at_once_equal_each_arm_alone(seed):
         points, scores, _ = reference_far_borders(energy, elbows, length, width)
         expected = reference_suppress(points, scores, radius, 32)
         assert found[f"wrist_{side}"][0].tolist() == expected[0].tolist()
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_girdle_hypotheses_equal_rotating_each_shoulder_alone(seed):
+    rng = np.random.default_rng(seed)
+    girdle = shoulder_girdle(tuple(rng.uniform(5, 200, 4)), str(rng.choice(["front", "left"])), "face")
+    centre = rng.uniform(0, 300, 2)
+    shoulders, scores = girdle_hypotheses(girdle, centre)
+    expected, expected_scores = reference_girdle_hypotheses(girdle, centre)
+    assert shoulders.tolist() == expected.tolist() and scores.tolist() == expected_scores.tolist()
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_best_first_is_the_stable_descending_argsort(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 3000))
+    # Many ties, both zeros, infinities, and distinct values.
+    scores = rng.choice(np.array([-2.5, -0.0, 0.0, 1e-30, 0.25, 3.0, np.inf, -np.inf], np.float32), n)
+    scores = np.where(rng.random(n) < 0.5, rng.normal(0, 10, n).astype(np.float32), scores)
+    assert _best_first(scores).tolist() == np.argsort(-scores, kind="stable").tolist()
+
+
+@pytest.mark.parametrize("spread", [10, 10**6, 2**62])
+def test_first_of_each_equals_unique_first_indices(spread):
+    rng = np.random.default_rng(spread % 1000)
+    keys = rng.integers(-spread, spread, 2000, dtype=np.int64) // 3  # repeats, and a range too wide to pair
+    keys[::7] = keys[0]
+    groups = rng.integers(0, 2, len(keys))
+    expected = np.sort(np.unique(np.stack([groups, keys], axis=1), axis=0, return_index=True)[1])
+    assert _first_of_each(keys, groups, 2).tolist() == expected.tolist()
+    assert _first_of_each(keys, np.zeros_like(keys), 1).tolist() == np.sort(np.unique(keys, return_index=True)[1]).tolist()
+
+
+def test_norms_equal_numpys():
+    vectors = np.random.default_rng(3).normal(0, 50, (500, 2)).astype(np.float32)
+    assert _norms(vectors).tolist() == np.linalg.norm(vectors, axis=1).tolist()
+
+
+@pytest.mark.parametrize("sizes", [(0, 0), (0, 40), (300, 1), (700, 1100)])
+@pytest.mark.parametrize("radius", [0.0, 4.0, 15.0])
+@pytest.mark.parametrize("limit", [None, 1, 32])
+def test_suppress_near_each_equals_each_set_alone(sizes, radius, limit):
+    rng = np.random.default_rng(sum(sizes))
+    # The sets overlap in the image: only a set's own candidates suppress one another.
+    sets = [(rng.uniform(0, 120, (n, 2)).astype(np.float32), rng.integers(0, 6, n).astype(np.float32)) for n in sizes]
+    for (kept, kept_scores), (points, scores) in zip(suppress_near_each(sets, radius, limit), sets, strict=True):
+        expected, expected_scores = reference_suppress(points, scores, radius, limit)
+        assert kept.tolist() == expected.tolist() and kept_scores.tolist() == expected_scores.tolist()
