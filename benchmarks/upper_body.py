@@ -9,7 +9,11 @@ set-up included) against the targets, each node's milliseconds per frame from th
 (wall-clock) stats, and which node costs most. The machine's load average is printed alongside:
 on a shared machine the numbers are indicative.
 
-Run: ``.venv/bin/python benchmarks/upper_body.py [--clip punch] [--frames 60] [--uniform-frames 20]``.
+With ``--repeats N`` each pipeline runs N times and the fastest run is reported, with every run's
+frames/s beside it.
+
+Run: ``.venv/bin/python benchmarks/upper_body.py [--clip punch] [--frames 60] [--uniform-frames 20]
+[--repeats 1]``.
 """
 
 from __future__ import annotations
@@ -90,6 +94,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=60, help="frames of the detected run")
     parser.add_argument("--uniform-frames", type=int, default=20,
                         help="frames of the uniform run (it is the slow one)")
+    parser.add_argument("--repeats", type=int, default=1, help="runs per pipeline; the fastest counts")
     args = parser.parse_args()
     report: dict[str, object] = {"load_average": [round(x, 2) for x in os.getloadavg()]}
     with tempfile.TemporaryDirectory() as tmp:
@@ -99,7 +104,9 @@ def main() -> None:
         registry = default_registry()
         for strategy, (pipeline, target) in PIPELINES.items():
             frames = args.frames if strategy == "detected" else args.uniform_frames
-            report[strategy] = measure(pipeline, clip, frames, target, registry)
+            # Other jobs' load only ever adds time: the fastest run is the machine's own figure.
+            runs = [measure(pipeline, clip, frames, target, registry) for _ in range(args.repeats)]
+            report[strategy] = {**max(runs, key=lambda run: run["fps"]), "fps_of_runs": [run["fps"] for run in runs]}
     report["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(report, indent=2))
 
