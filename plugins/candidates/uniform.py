@@ -70,8 +70,9 @@ def hand_scores(points: np.ndarray, blobs: list[SkinBlob], step: float) -> np.nd
 
 ELBOW_REACH = 2.2
 """Upper arms: how far from the face's assumed shoulder a true elbow may lie — its upper arm and
-the girdle's error. On the training clips' frames whose assumed shoulder is within 0.5 upper arms
-of the truth, every elbow is within 2.2 (notes/paper000_inference.md, session 4)."""
+the girdle's error. On the training clips' frames whose assumed shoulder is right (within 0.5
+truth upper arms), 99.8% of elbows are within 2.2 and 99.96% within the box
+(``benchmarks/joint_reach.py``); the held-out clips' results are the box's."""
 
 
 class UniformParams(BaseModel):
