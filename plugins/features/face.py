@@ -22,7 +22,8 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from plugins.features.skin import CHROMA_SCALE, PRIOR_CRCB_COVARIANCE, PRIOR_CRCB_MEAN
+from plugins.features.motion import grey_image
+from plugins.features.skin import PRIOR_CRCB, crcb_likelihood
 from plugins.messages import Frame
 from plugins.messages.features import Face, Faces
 from workbench import Context, Input, Kind, Node, Output
@@ -48,60 +49,13 @@ def cascade(kind: str) -> cv2.CascadeClassifier:
     return classifier
 
 
-SKIN_MIN_LUMA = 30.0
-"""Luma under which a pixel's chroma is quantisation noise and it scores no skin (the default of
-``plugins.features.skin.crcb_likelihood``)."""
-
 OPENING = np.ones((3, 3), np.uint8)
 """Structuring element of the opening that removes single-pixel skin speckle."""
 
 
-def grey_of(image: np.ndarray) -> np.ndarray:
-    """The grey image of a BGR (or already grey) image."""
-    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
-
-
 def equalised_grey(image: np.ndarray) -> np.ndarray:
     """Grey image with contrast-limited adaptive histogram equalisation (8×8 tiles, clip 2)."""
-    return cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(grey_of(image))
-
-
-def prior_chroma_offsets() -> tuple[np.ndarray, np.ndarray]:
-    """Lookup tables of the normalised chroma less the generic skin prior's mean, by ``Y · 256 + C``.
-
-    Returns the Cr and the Cb offsets (65536 float32 each). They are computed by the float32
-    operations of ``normalised_chroma`` and ``crcb_likelihood`` in the same order, so a gather
-    gives their per-pixel values bit for bit.
-    """
-    luma = np.arange(256, dtype=np.float32)
-    scale = np.float32(CHROMA_SCALE) / np.maximum(luma, SKIN_MIN_LUMA)
-    chroma = (luma - np.float32(128.0))[None, :] * scale[:, None]
-    cr_offset, cb_offset = ((chroma - np.float32(mean)).reshape(-1) for mean in PRIOR_CRCB_MEAN)
-    return cr_offset, cb_offset
-
-
-PRIOR_CR_OFFSET, PRIOR_CB_OFFSET = prior_chroma_offsets()
-PRIOR_PRECISION = np.linalg.inv(PRIOR_CRCB_COVARIANCE).astype(np.float32)
-
-
-def prior_skin_likelihood(image: np.ndarray) -> np.ndarray:
-    """Per-pixel skin likelihood of a BGR image under the generic prior (H×W float32).
-
-    Equal, bit for bit, to ``crcb_likelihood(image, CrCbGaussian(PRIOR_CRCB_MEAN,
-    PRIOR_CRCB_COVARIANCE))`` at under half its cost: the normalised chroma is two gathers from
-    :func:`prior_chroma_offsets`' tables instead of float conversions and a division on strided
-    channels; the Mahalanobis distance keeps its operations and their order.
-    """
-    luma, cr, cb = cv2.split(cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb))
-    row = luma.astype(np.intp)
-    row <<= 8
-    dcr = PRIOR_CR_OFFSET.take(row | cr)
-    dcb = PRIOR_CB_OFFSET.take(row | cb)
-    p = PRIOR_PRECISION
-    d2 = p[0, 0] * dcr * dcr + 2 * p[0, 1] * dcr * dcb + p[1, 1] * dcb * dcb
-    likelihood = np.exp(-0.5 * d2)
-    likelihood[luma < SKIN_MIN_LUMA] = 0.0
-    return likelihood
+    return cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(grey_image(image))
 
 
 @dataclass(frozen=True)
@@ -167,7 +121,7 @@ def skin_head_detections(
     ``min_fill`` of its bounding box (π/4 ≈ 0.79 for a disc) and has an aspect ratio under
     ``max_aspect``; a forearm does neither. ``score`` is the blob's fill ratio.
     """
-    skin = (prior_skin_likelihood(image) >= threshold).astype(np.uint8)
+    skin = (crcb_likelihood(image, PRIOR_CRCB) >= threshold).astype(np.uint8)
     skin = cv2.morphologyEx(skin, cv2.MORPH_OPEN, OPENING)
     _, _, stats, _ = cv2.connectedComponentsWithStats(skin, connectivity=8)
     x, y, w, h, area = (stats[1:, i].astype(float) for i in range(5))
@@ -337,7 +291,7 @@ class FaceTracker:
         # Only the template's pixels are made grey: the whole frame's grey is wanted only to coast.
         patch = image[max(0, iy) : iy + int(round(h)), max(0, ix) : ix + int(round(w))]
         if min(patch.shape[:2]) >= 4:
-            self.template = grey_of(patch).copy()
+            self.template = grey_image(patch).copy()
         self.source, self.view, self.missed, self.lost_for = detection.source, detection.view, 0, 0
         return Face(
             x=x, y=y, w=w, h=h, score=detection.score, source=detection.source,
@@ -362,7 +316,7 @@ class FaceTracker:
         predicted = _centre(self.box) + self.velocity
         # Template matching (normalised cross-correlation) needs no equalisation: plain grey.
         matched, score = match_template(
-            grey_of(image), self.template, tuple(predicted), radius=0.5 * self.box[2] + 2
+            grey_image(image), self.template, tuple(predicted), radius=0.5 * self.box[2] + 2
         )
         if score < p.min_match:
             return self._lose()

@@ -21,6 +21,7 @@ of Chai & Ngan 1999).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
@@ -68,12 +69,30 @@ MIN_CHROMA_VARIANCE = 4.0
 Gaussian that rejects the hands' slight chroma shift."""
 
 
+@functools.lru_cache(maxsize=8)
+def chroma_table(min_luma: float) -> np.ndarray:
+    """``100 · (C − 128) / max(Y, min_luma)`` of every luma Y and chroma C, by ``Y · 256 + C``
+    (65536 float32), in the float32 operations of the per-pixel formula, so a gather gives its
+    values bit for bit without converting and dividing every pixel."""
+    luma = np.arange(256, dtype=np.float32)
+    scale = np.float32(CHROMA_SCALE) / np.maximum(luma, max(min_luma, 1.0))
+    return ((luma - np.float32(128.0))[None, :] * scale[:, None]).reshape(-1)
+
+
+def chroma_planes(image: np.ndarray, min_luma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pixel the normalised Cr and Cb (:func:`chroma_table`, H×W float32 each) and the luma
+    Y (H×W uint8)."""
+    luma, cr, cb = cv2.split(cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb))
+    table = chroma_table(float(min_luma))
+    row = luma.astype(np.intp)
+    row <<= 8
+    return table.take(row | cr), table.take(row | cb), luma
+
+
 def normalised_chroma(image: np.ndarray, min_luma: float) -> tuple[np.ndarray, np.ndarray]:
     """Per pixel ``100 · (Cr − 128, Cb − 128) / Y`` (H×W×2 float32) and the luma Y (H×W)."""
-    ycrcb = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb).astype(np.float32)
-    luma = ycrcb[..., 0]
-    scale = np.float32(CHROMA_SCALE) / np.maximum(luma, max(min_luma, 1.0))
-    return (ycrcb[..., 1:] - np.float32(128.0)) * scale[..., None], luma
+    cr, cb, luma = chroma_planes(image, min_luma)
+    return np.stack([cr, cb], axis=-1), luma
 
 
 @dataclass(frozen=True)
@@ -93,6 +112,10 @@ class CrCbGaussian:
             (1 - rate) * self.mean + rate * other.mean,
             (1 - rate) * self.covariance + rate * other.covariance,
         )
+
+
+PRIOR_CRCB = CrCbGaussian(PRIOR_CRCB_MEAN, PRIOR_CRCB_COVARIANCE)
+"""The generic skin model (:data:`PRIOR_CRCB_MEAN`, :data:`PRIOR_CRCB_COVARIANCE`)."""
 
 
 def polar_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -217,14 +240,14 @@ def crcb_likelihood(image: np.ndarray, model: CrCbGaussian, min_luma: float = 30
 
     Pixels darker than ``min_luma`` score 0: their chroma is quantisation noise.
     """
-    chroma, luma = normalised_chroma(image, min_luma)
-    dcr = chroma[..., 0] - np.float32(model.mean[0])
-    dcb = chroma[..., 1] - np.float32(model.mean[1])
+    cr, cb, luma = chroma_planes(image, min_luma)
+    dcr = cr - np.float32(model.mean[0])
+    dcb = cb - np.float32(model.mean[1])
     p = model.precision.astype(np.float32)
     d2 = p[0, 0] * dcr * dcr + 2 * p[0, 1] * dcr * dcb + p[1, 1] * dcb * dcb
     likelihood = np.exp(-0.5 * d2)
     likelihood[luma < min_luma] = 0.0
-    return likelihood.astype(np.float32)
+    return likelihood
 
 
 def fit_hs_histogram(image: np.ndarray, mask: np.ndarray, min_value: float = 30.0) -> np.ndarray | None:
@@ -362,7 +385,7 @@ class Skin(Node):
     def __init__(self, params: SkinParams, context: Context) -> None:
         super().__init__(params, context)
         self.polar = CrCbGaussian(PRIOR_POLAR_MEAN, PRIOR_POLAR_COVARIANCE)
-        self.gaussian = CrCbGaussian(PRIOR_CRCB_MEAN, PRIOR_CRCB_COVARIANCE)
+        self.gaussian = PRIOR_CRCB
         self.histogram = prior_hs_histogram()
         self.fitted = False
 

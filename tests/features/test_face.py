@@ -5,20 +5,8 @@ import cv2
 import numpy as np
 import pytest
 
-from plugins.features.face import (
-    FaceTracker,
-    FaceTrackParams,
-    grey_of,
-    match_template,
-    prior_skin_likelihood,
-    skin_head_detections,
-)
-from plugins.features.skin import (
-    PRIOR_CRCB_COVARIANCE,
-    PRIOR_CRCB_MEAN,
-    CrCbGaussian,
-    crcb_likelihood,
-)
+from plugins.features.face import FaceTracker, FaceTrackParams, match_template, skin_head_detections
+from plugins.features.motion import grey_image
 from tests.conftest import SHARED_DATA
 
 REAL = SHARED_DATA / "real" / "tfjs-models"
@@ -57,26 +45,12 @@ def test_template_match_recovers_a_shifted_patch():
     assert box[:2] == (40.0, 30.0) and score > 0.99
 
 
-def test_prior_skin_likelihood_is_crcb_likelihood_bit_for_bit():
-    rng = np.random.default_rng(1)
-    prior = CrCbGaussian(PRIOR_CRCB_MEAN, PRIOR_CRCB_COVARIANCE)
-    # Noise reaches every luma; skin tones, a fifth darkened under the luma floor, reach the
-    # likelihood's peak; the tracker passes a strided window of the frame.
-    noise = rng.integers(0, 256, (512, 512, 3), dtype=np.uint8)
-    skin_tones = np.clip(rng.normal((128, 163, 222), 40, (64, 256, 3)), 0, 255).astype(np.uint8)
-    skin_tones = np.where(rng.random((64, 256, 1)) < 0.2, skin_tones // 6, skin_tones)
-    for image in (noise, noise[5:80, 3:120], skin_tones):
-        fast, straight = prior_skin_likelihood(image), crcb_likelihood(image, prior)
-        assert fast.dtype == straight.dtype == np.float32
-        assert np.array_equal(fast, straight)
-    assert (crcb_likelihood(skin_tones, prior) >= 0.5).any()
-
-
 def test_grey_of_a_window_is_the_window_of_the_grey_image():
+    # The tracker makes grey only the template's window, not the whole frame.
     image = np.random.default_rng(2).integers(0, 256, (60, 90, 3), dtype=np.uint8)
-    assert np.array_equal(grey_of(image[7:41, 13:70]), grey_of(image)[7:41, 13:70])
-    grey = grey_of(image)
-    assert grey.shape == (60, 90) and grey_of(grey) is grey
+    assert np.array_equal(grey_image(image[7:41, 13:70]), grey_image(image)[7:41, 13:70])
+    grey = grey_image(image)
+    assert grey.shape == (60, 90) and grey_image(grey) is grey
 
 
 def test_skin_head_is_the_round_blob_not_the_arm():

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from plugins.features.skin import (
+    PRIOR_CRCB,
     PRIOR_POLAR_COVARIANCE,
     PRIOR_POLAR_MEAN,
     CrCbGaussian,
@@ -100,3 +101,31 @@ def test_node_adapts_to_the_face_and_excludes_it_from_blobs():
     out = node.process(0, image=Frame(image=image), faces=Faces(faces=[Face(x=x, y=y, w=w, h=h)]))
     assert out["skin"].score.shape == image.shape[:2]
     assert [(round(b.x), round(b.y)) for b in out["blobs"].blobs] == [(70, 90)]
+
+
+def per_pixel_crcb_likelihood(image: np.ndarray, model: CrCbGaussian, min_luma: float = 30.0) -> np.ndarray:
+    """The likelihood of :func:`crcb_likelihood` computed pixel by pixel in float32, without the chroma table."""
+    ycrcb = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb).astype(np.float32)
+    luma = ycrcb[..., 0]
+    scale = np.float32(100.0) / np.maximum(luma, max(min_luma, 1.0))
+    chroma = (ycrcb[..., 1:] - np.float32(128.0)) * scale[..., None]
+    dcr, dcb = chroma[..., 0] - np.float32(model.mean[0]), chroma[..., 1] - np.float32(model.mean[1])
+    p = model.precision.astype(np.float32)
+    likelihood = np.exp(-0.5 * (p[0, 0] * dcr * dcr + 2 * p[0, 1] * dcr * dcb + p[1, 1] * dcb * dcb))
+    likelihood[luma < min_luma] = 0.0
+    return likelihood
+
+
+def test_crcb_likelihood_from_the_chroma_table_is_the_per_pixel_formula_bit_for_bit():
+    rng = np.random.default_rng(1)
+    # Noise reaches every luma; skin tones, a fifth darkened under the luma floor, reach the
+    # likelihood's peak; the face tracker passes a strided window of the frame.
+    noise = rng.integers(0, 256, (512, 512, 3), dtype=np.uint8)
+    skin_tones = np.clip(rng.normal((128, 163, 222), 40, (64, 256, 3)), 0, 255).astype(np.uint8)
+    skin_tones = np.where(rng.random((64, 256, 1)) < 0.2, skin_tones // 6, skin_tones)
+    for image in (noise, noise[5:80, 3:120], skin_tones):
+        for min_luma in (30.0, 10.0):
+            fast, straight = crcb_likelihood(image, PRIOR_CRCB, min_luma), per_pixel_crcb_likelihood(image, PRIOR_CRCB, min_luma)
+            assert fast.dtype == straight.dtype == np.float32
+            assert np.array_equal(fast, straight)
+    assert (crcb_likelihood(skin_tones, PRIOR_CRCB) >= 0.5).any()
