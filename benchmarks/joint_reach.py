@@ -1,8 +1,9 @@
 """How far the arm joints lie from the face-assumed shoulder, on the training clips; prints JSON.
 
 ``candidates.uniform`` gives each elbow the grid points within ``elbow_reach_of_upper_arm`` of its
-own assumed shoulder and both wrists the box of the arms' reach; this measures what those regions
-hold. For every clip × view (rendered as ``candidate_recall`` does, or read from ``--clips-dir``)
+own assumed shoulder and each wrist those within ``reach_of_upper_arm``; this measures what such
+discs hold, beside the box of both shoulders grown by ``--box-reach`` upper arms (the region both
+wrists shared until the wrists had discs of their own: 2.6). For every clip × view (rendered as ``candidate_recall`` does, or read from ``--clips-dir``)
 ``features.face`` runs on the decoded video and each frame's girdle (``face_girdle``, the view the
 face implies) gives both assumed shoulders. Per joint: the distance of the truth from its side's
 assumed shoulder in the girdle's upper arms, and the share of frames within each radius, over
@@ -12,7 +13,7 @@ reported beside them. Training clips only by default: a region chosen here never
 held-out clips.
 
 Run: ``.venv/bin/python benchmarks/joint_reach.py [--clips walk run ...] [--views front left
-right] [--frames 60] [--clips-dir DIR]``.
+right] [--frames 60] [--clips-dir DIR] [--box-reach 2.6]``.
 """
 
 from __future__ import annotations
@@ -36,13 +37,12 @@ RADII = (1.6, 1.8, 2.0, 2.2, 2.4, 2.6, 2.8, 3.0)
 """Upper arms."""
 
 
-def reaches(directory: Path) -> dict[str, list[tuple[float, bool, bool]]]:
+def reaches(directory: Path, reach: float) -> dict[str, list[tuple[float, bool, bool]]]:
     """Per joint kind (elbow, wrist), each sided frame with a face: (distance from the assumed
     shoulder in upper arms, whether that shoulder is sound, whether the truth is in the box)."""
     frames = read_frames(directory / "video.mp4")
     points, _ = truth_arrays(directory)
     face = FaceTrack(FaceTrack.Params(), Context(node_id="face"))
-    reach = UniformParams().reach_of_upper_arm
     out: dict[str, list[tuple[float, bool, bool]]] = {"elbow": [], "wrist": []}
     for t, image in enumerate(frames[: len(points["elbow_l"])]):
         faces = face.process(t, image=Frame(frame=t, image=image))["faces"]
@@ -83,16 +83,18 @@ def main() -> None:
     parser.add_argument("--views", nargs="+", default=["front", "left", "right"])
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--clips-dir", type=Path, help="reuse <clip>_<view>/ renders found here")
+    parser.add_argument("--box-reach", type=float, default=UniformParams().reach_of_upper_arm,
+                        help="the box: both shoulders grown by this many upper arms")
     args = parser.parse_args()
     rows: dict[str, list[tuple[float, bool, bool]]] = {"elbow": [], "wrist": []}
     with tempfile.TemporaryDirectory() as tmp:
         for clip in args.clips:
             for view in args.views:
                 directory = clip_directory(Path(tmp), args.clips_dir, clip, view, args.frames, (320, 240))
-                for kind, found in reaches(directory).items():
+                for kind, found in reaches(directory, args.box_reach).items():
                     rows[kind] += found
     print(json.dumps({"benchmark": "joint_reach", "clips": args.clips, "views": args.views,
-                      "unit": "upper arms of the face girdle",
+                      "unit": "upper arms of the face girdle", "box_reach": args.box_reach,
                       **{kind: summary(found) for kind, found in rows.items()}}, indent=2))
 
 

@@ -4,11 +4,11 @@
 paper calls its detected candidates a speed-up that costs accuracy; this is the other side of that
 comparison, interchangeable with ``candidates.detected`` in a spec.
 
-The space of interest is where the arm can reach: both shoulders grown by the arm's reach, a box
-whose grid serves both wrists; an elbow's is the part of that grid within an upper arm, and the
-girdle's error, of its own shoulder (an elbow farther away is no elbow). The elbows' discs hold
-fewer than half the box's points, and the network's tables and limb counts grow with the
-product of an elbow's and a wrist's state counts.
+The space of interest is where the arm can reach, and the girdle's error allows: a wrist's is the
+grid points within the arm's reach of its own shoulder, an elbow's those within an upper arm's
+(an elbow or wrist farther away is neither). The grid is laid over the box that holds both
+wrists' discs. The network's tables and limb counts grow with the product of an elbow's and a
+wrist's state counts, and the temporal links with the square of each.
 """
 
 from __future__ import annotations
@@ -50,8 +50,8 @@ def grid_points(box: tuple[int, int, int, int], step: int) -> np.ndarray:
 
 
 def within_reach(points: np.ndarray, centre: np.ndarray, reach: float) -> np.ndarray:
-    """The ``points`` (K×2) no farther than ``reach`` px from ``centre``."""
-    return points[np.hypot(*(points - centre).T) <= reach]
+    """Which of the ``points`` (K×2) are no farther than ``reach`` px from ``centre`` (K bools)."""
+    return np.hypot(*(points - centre).T) <= reach
 
 
 def hand_scores(points: np.ndarray, blobs: list[SkinBlob], step: float) -> np.ndarray:
@@ -71,17 +71,25 @@ def hand_scores(points: np.ndarray, blobs: list[SkinBlob], step: float) -> np.nd
 ELBOW_REACH = 2.2
 """Upper arms: how far from the face's assumed shoulder a true elbow may lie — its upper arm and
 the girdle's error. On the training clips' frames whose assumed shoulder is right (within 0.5
-truth upper arms), 99.8% of elbows are within 2.2 and 99.96% within the box
-(``benchmarks/joint_reach.py``); the held-out clips' results are the box's."""
+truth upper arms), 99.8% of elbows are within 2.2 and 99.96% within the box of both shoulders
+grown by 2.6 (``benchmarks/joint_reach.py``); the held-out clips' results are the box's."""
+
+WRIST_REACH = 2.8
+"""Upper arms: how far from the face's assumed shoulder a true wrist may lie. On the same frames
+97.6% of wrists are within 2.8 (3.0: 98.6%, 2.6: 93.6%) and 96.8% within the box of both shoulders
+grown by 2.6, which the wrists shared before: the smallest disc that holds what that box held,
+with ~20% fewer points than it (``benchmarks/joint_reach.py``)."""
 
 
 class UniformParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     step: int = Field(8, ge=1, description="grid spacing, pixels")
     roi: Literal["reach", "frame"] = Field(
-        "reach", description="the arms' reach about the girdle (elbows: their own), or the whole frame"
+        "reach", description="each joint's reach about its own shoulder, or the whole frame"
     )
-    reach_of_upper_arm: float = Field(2.6, gt=0, description="reach of the arm in upper-arm lengths")
+    reach_of_upper_arm: float = Field(
+        WRIST_REACH, gt=0, description="wrists within this × upper arm of their shoulder"
+    )
     elbow_reach_of_upper_arm: float = Field(
         ELBOW_REACH, gt=0, description="elbows within this × upper arm of their shoulder"
     )
@@ -121,14 +129,14 @@ class UniformCandidates(Node):
             box = region_of_interest(girdle, p.reach_of_upper_arm, (width, height))
         lattice = grid_points(box, p.step)
         hands = hand_scores(lattice, blobs.blobs, p.step) if blobs is not None else np.ones(len(lattice))
-        wrists = joint_candidates(lattice, hands)
         joints = {}
         for side in SIDES:
             shoulder = girdle.shoulder(side)
             joints[f"shoulder_{side}"] = joint_candidates(shoulder[None], np.ones(1))
-            elbows = lattice
+            elbows, wrists = np.ones(len(lattice), bool), np.ones(len(lattice), bool)
             if p.roi == "reach":
                 elbows = within_reach(lattice, shoulder, p.elbow_reach_of_upper_arm * girdle.upper_arm)
-            joints[f"elbow_{side}"] = joint_candidates(elbows, np.ones(len(elbows)))
-            joints[f"wrist_{side}"] = wrists
+                wrists = within_reach(lattice, shoulder, p.reach_of_upper_arm * girdle.upper_arm)
+            joints[f"elbow_{side}"] = joint_candidates(lattice[elbows], np.ones(int(elbows.sum())))
+            joints[f"wrist_{side}"] = joint_candidates(lattice[wrists], hands[wrists])
         return {"candidates": Candidates(strategy="uniform", joints=joints)}

@@ -1,4 +1,4 @@
-"""`candidates.uniform`'s region of interest: the arms' reach for the wrists, each elbow's own."""
+"""`candidates.uniform`'s region of interest: each elbow's and wrist's reach of its own shoulder."""
 
 import numpy as np
 
@@ -17,24 +17,29 @@ def uniform(**params) -> dict[str, np.ndarray]:
     return {name: joint.points for name, joint in out["candidates"].joints.items()}
 
 
-def test_each_elbow_has_the_grid_points_within_its_reach_of_its_own_shoulder():
-    joints = uniform(step=8, elbow_reach_of_upper_arm=1.5)
+def test_each_arm_joint_has_the_grid_points_within_its_reach_of_its_own_shoulder():
+    joints = uniform(step=8, elbow_reach_of_upper_arm=1.5, reach_of_upper_arm=2.5)
     girdle = face_girdle(FACE, None)
-    lattice = grid_points(region_of_interest(girdle, 2.6, (320, 240)), 8)
+    lattice = grid_points(region_of_interest(girdle, 2.5, (320, 240)), 8)
     for side in "lr":
-        reach = np.hypot(*(lattice - girdle.shoulder(side)).T) <= 1.5 * girdle.upper_arm
-        np.testing.assert_array_equal(joints[f"elbow_{side}"], lattice[reach])
-        # Both wrists keep the whole box: a wrist reaches across the body.
-        np.testing.assert_array_equal(joints[f"wrist_{side}"], lattice)
-    assert 0 < len(joints["elbow_l"]) < len(lattice) / 2
-    assert not np.array_equal(joints["elbow_l"], joints["elbow_r"])
+        distance = np.hypot(*(lattice - girdle.shoulder(side)).T) / girdle.upper_arm
+        np.testing.assert_array_equal(joints[f"elbow_{side}"], lattice[distance <= 1.5])
+        np.testing.assert_array_equal(joints[f"wrist_{side}"], lattice[distance <= 2.5])
+    for joint in ("elbow", "wrist"):
+        assert 0 < len(joints[f"{joint}_l"]) < len(lattice)
+        assert not np.array_equal(joints[f"{joint}_l"], joints[f"{joint}_r"])
+    # The grid's box is the one that holds both wrists' discs: it reaches the farthest wrist.
+    for axis in (0, 1):
+        wrists = np.concatenate([joints["wrist_l"], joints["wrist_r"]])[:, axis]
+        assert wrists.min() - lattice[:, axis].min() < 8 and lattice[:, axis].max() - wrists.max() < 8
 
 
-def test_a_longer_elbow_reach_only_adds_points():
-    near, far = uniform(elbow_reach_of_upper_arm=1.0), uniform(elbow_reach_of_upper_arm=2.0)
-    for side in "lr":
-        assert len(far[f"elbow_{side}"]) > len(near[f"elbow_{side}"])
-        assert {tuple(p) for p in near[f"elbow_{side}"]} <= {tuple(p) for p in far[f"elbow_{side}"]}
+def test_a_longer_reach_only_adds_points():
+    for joint, param in (("elbow", "elbow_reach_of_upper_arm"), ("wrist", "reach_of_upper_arm")):
+        near, far = uniform(**{param: 1.0}), uniform(**{param: 2.0})
+        for side in "lr":
+            assert len(far[f"{joint}_{side}"]) > len(near[f"{joint}_{side}"])
+            assert {tuple(p) for p in near[f"{joint}_{side}"]} <= {tuple(p) for p in far[f"{joint}_{side}"]}
 
 
 def test_the_whole_frame_is_every_joints_region():
