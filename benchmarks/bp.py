@@ -23,9 +23,11 @@
   tables inside the timer (``ours_with_construction``, ``speedup_with_construction``; pgmpy's
   building still untimed), and as the model calls it (``ours_as_model``: construction and the
   four joints' belief history). pgmpy is timed querying a chain's nodes at once and one by one;
-  ``pgmpy_ms`` is the faster. All are timed interleaved, repeat by repeat in shuffled order, and
+  ``pgmpy_ms`` is the faster. All are timed interleaved, call by call in shuffled order, and
   compared by their fastest repeat, so that a change of the machine's load hits all of them
-  alike.
+  alike; each call then starts with the caches another one left (``speedup``). ``*_warm`` times
+  ours and the faster pgmpy the same way in blocks of :data:`WARM_BLOCK` calls, each call after
+  a block's first finding its own caches warm (``speedup_warm``), as consecutive calls in a loop.
 - ``rendered_clips``: iterations of the sequential schedule on the 28-node windows of
   ``pipelines/upper_body_multiframe.yaml`` over clips rendered by ``workbench dataset render``
   (front view, 320×240, upper framing), read from the run's recorded ``motion.Beliefs``.
@@ -55,6 +57,9 @@ from plugins.inference.bp import (
 )
 
 PIPELINE = Path(__file__).resolve().parent.parent / "pipelines/upper_body_multiframe.yaml"
+
+WARM_BLOCK = 20
+"""Calls per function in a row for the ``*_warm`` timings (:func:`timed_interleaved`)."""
 
 JOINTS = ("elbow_l", "elbow_r", "wrist_l", "wrist_r")
 LIMBS = ((0, 2), (1, 3))  # elbow_l–wrist_l, elbow_r–wrist_r
@@ -119,13 +124,16 @@ def timed(function, repeats: int, setup=None) -> tuple[float, object]:
     return float(np.median(times)) * 1e3, result
 
 
-def timed_interleaved(functions: dict, repeats: int) -> dict[str, dict]:
+def timed_interleaved(functions: dict, repeats: int, block: int = 1) -> dict[str, dict]:
     """Per label, the fastest and median wall time (ms) of ``function(setup())`` over ``repeats``
-    rounds, one call of every function per round in a shuffled order, and the last result
-    (``functions``: label → (function, setup or None); the setup untimed). What runs after
-    another finds the caches as that one left them: shuffled, every function follows every other
-    (a rotation would keep the cyclic order, so that the label after pgmpy always ran behind
-    pgmpy's junction-tree building and query)."""
+    rounds, ``block`` calls of every function per round in a shuffled order of the functions, and
+    the last result (``functions``: label → (function, setup or None); the setup untimed, before
+    every call). With ``block = 1`` what runs after another finds the caches as that one left
+    them: shuffled, every function follows every other (a rotation would keep the cyclic order,
+    so that the label after pgmpy always ran behind pgmpy's junction-tree building and query).
+    With a larger ``block`` all but a block's first call find the caches as the function itself
+    left them, as ``timeit`` does, and as the arm model's three views' runs follow each other;
+    the rounds still spread a change of the machine's load over all functions alike."""
     times: dict[str, list[float]] = {label: [] for label in functions}
     results: dict[str, object] = {}
     labels = list(functions)
@@ -133,10 +141,11 @@ def timed_interleaved(functions: dict, repeats: int) -> dict[str, dict]:
     for _ in range(repeats):
         for label in order.permutation(labels).tolist():
             function, setup = functions[label]
-            prepared = setup() if setup is not None else None
-            start = time.perf_counter()
-            results[label] = function(prepared)
-            times[label].append(time.perf_counter() - start)
+            for _ in range(block):
+                prepared = setup() if setup is not None else None
+                start = time.perf_counter()
+                results[label] = function(prepared)
+                times[label].append(time.perf_counter() - start)
     return {label: {"min_ms": float(np.min(t)) * 1e3, "median_ms": float(np.median(t)) * 1e3,
                     "result": results[label]} for label, t in times.items()}
 
@@ -302,7 +311,7 @@ def main() -> None:
                                                  [scaled_table(t) for t in frame.log_pairwise])
         models = pgmpy_chains(frame)
         tables = (list(frame.log_unary), list(frame.edges), list(frame.log_pairwise))
-        runs = timed_interleaved({
+        runs_of = {
             "ours": (lambda _, f=as_probabilities: belief_propagation(f, schedule="tree"), None),
             "ours_log_tables": (lambda _, f=frame: belief_propagation(f, schedule="tree"), None),
             "ours_with_construction": (lambda _, t=tables: belief_propagation(
@@ -313,9 +322,12 @@ def main() -> None:
                       lambda m=models: pgmpy_engines(m)),
             "pgmpy_per_node": (lambda engines, f=frame: pgmpy_marginals(engines, f.n_nodes, True),
                                lambda m=models: pgmpy_engines(m)),
-        }, max(args.repeats, 50))
+        }
+        runs = timed_interleaved(runs_of, max(args.repeats, 50))
         best = min(("pgmpy", "pgmpy_per_node"), key=lambda run: runs[run]["min_ms"])
         pgmpy_ms, reference = runs[best]["min_ms"], runs[best]["result"]
+        warm = timed_interleaved({"ours": runs_of["ours"], best: runs_of[best]},
+                                 max(args.repeats, 50) // WARM_BLOCK + 1, WARM_BLOCK)
         ours = ("ours", "ours_log_tables", "ours_with_construction", "ours_as_model")
         report[label] = {
             "states": list(frame.sizes), "edges": [list(e) for e in frame.edges],
@@ -327,6 +339,9 @@ def main() -> None:
             "speedup_log_tables": round(pgmpy_ms / runs["ours_log_tables"]["min_ms"], 1),
             "speedup_with_construction": round(pgmpy_ms / runs["ours_with_construction"]["min_ms"], 1),
             "speedup_of_medians": round(runs[best]["median_ms"] / runs["ours"]["median_ms"], 1),
+            "ours_warm_ms": round(warm["ours"]["min_ms"], 4),
+            "pgmpy_warm_ms": round(warm[best]["min_ms"], 3),
+            "speedup_warm": round(warm[best]["min_ms"] / warm["ours"]["min_ms"], 1),
             "max_abs_difference": float(max(
                 np.max(np.abs(a - b)) for run in ours
                 for a, b in zip(runs[run]["result"].beliefs, reference, strict=True))),
