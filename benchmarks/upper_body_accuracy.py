@@ -5,7 +5,8 @@ temporary directory (or read from ``--clips-dir/<clip>_<view>_<framing>`` when i
 pipeline is run on it with ``workbench run --record`` and scored with ``workbench compare --json``
 against the rendered truth. Reported per run: the frame error rate over the four arm joints (a
 frame is wrong when any of ``elbow_l, elbow_r, wrist_l, wrist_r`` is farther than 0.5 × the truth
-upper arm from the truth, DESIGN §2), their mean PCK, and the MPJPE of ``lift.taylor`` (body
+upper arm from the truth, DESIGN §2), the same with gross errors only (farther than one upper
+arm: the errors paper 000's ~12% counts), their mean PCK, and the MPJPE of ``lift.taylor`` (body
 heights, after similarity alignment). Clips are held out from training (``punch``, ``dance_a``,
 ``dance_b``); nothing here feeds back into the priors or the calibration.
 
@@ -47,10 +48,12 @@ def score(run: Path) -> dict[str, float | None]:
     pose2d = {s["topic"]: s for s in scores if s["metric"] == "pose2d"}
     # The pipeline's answer is the shoulder-refined pose when there is one, else the inference's.
     final = pose2d.get("/arms/pose2d") or pose2d.get("/pose/pose2d")
-    out: dict[str, float | None] = {"frame_error_rate": None, "pck_arms": None, "mpjpe": None}
+    out: dict[str, float | None] = {"frame_error_rate": None, "gross_frame_error_rate": None,
+                                    "pck_arms": None, "mpjpe": None}
     if final is not None:
         # compare evaluates the arm joints: its frame error rate and PCK are over those four.
         out["frame_error_rate"] = final["summary"]["frame_error_rate"]
+        out["gross_frame_error_rate"] = final["summary"]["gross_frame_error_rate"]
         out["pck_arms"] = final["summary"]["pck"]
     for s in scores:
         if s["metric"] == "pose3d":

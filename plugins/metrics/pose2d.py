@@ -1,4 +1,4 @@
-"""2D joint accuracy: PCK per joint, frame error rate, PCK against its threshold, candidate recall.
+"""2D joint accuracy: PCK per joint, frame error rate, both against the threshold, candidate recall.
 
 A predicted joint is correct when it lies within ``threshold`` × the truth upper-arm length
 (shoulder→elbow, pixels, that frame, on the joint's own side) of the truth joint (DESIGN §2; paper
@@ -27,6 +27,12 @@ M = TypeVar("M", bound=Message)
 
 DEFAULT_THRESHOLD = 0.5
 CURVE_THRESHOLDS = np.round(np.arange(0.0, 1.0001, 0.05), 2)
+
+GROSS_THRESHOLD = 1.0
+"""Upper arms: a joint farther off than this is grossly wrong. Paper 000's ~12% counts frames
+with such errors only: "this does not include the cases where the estimation is roughly correct
+but inaccurate"; ``gross_frame_error_rate`` is that count, beside the contract's
+``frame_error_rate`` at :data:`DEFAULT_THRESHOLD`."""
 
 
 def upper_arm_reference(truth: np.ndarray, joints: Sequence[str]) -> np.ndarray:
@@ -121,6 +127,15 @@ def pck_curve(errors: np.ndarray, thresholds: np.ndarray = CURVE_THRESHOLDS) -> 
     if known.size == 0:
         return np.full(len(thresholds), np.nan)
     return np.array([(known <= t).mean() for t in thresholds])
+
+
+def frame_error_curve(
+    row_frames: np.ndarray, errors: np.ndarray, frames: np.ndarray,
+    thresholds: np.ndarray = CURVE_THRESHOLDS,
+) -> np.ndarray:
+    """The frame error rate as a function of the threshold (one value per threshold)."""
+    return np.array([frame_error_rate(frame_maximum(row_frames, wrong_rows(errors, t), frames))
+                     for t in thresholds])
 
 
 def match_people(predicted: Sequence[np.ndarray], truth: Sequence[np.ndarray]) -> list[int | None]:
@@ -250,6 +265,9 @@ class Pose2DAccuracy(Metric):
         known = eval_errors[~np.isnan(eval_errors)]
         summary = {
             "frame_error_rate": frame_error_rate(frame_maximum(row_frames, wrong, frames)),
+            "gross_frame_error_rate": frame_error_rate(
+                frame_maximum(row_frames, wrong_rows(eval_errors, GROSS_THRESHOLD), frames)
+            ),
             "pck": float((known <= self.threshold).mean()) if known.size else float("nan"),
             **{f"pck.{JOINTS[j]}": float(per_joint[j]) for j in listed},
             "frames": float(len(frames)),
@@ -272,7 +290,11 @@ class Pose2DAccuracy(Metric):
             curves={
                 "pck_threshold": Curve(
                     CURVE_THRESHOLDS, pck_curve(eval_errors), "threshold (× upper-arm length)", "PCK"
-                )
+                ),
+                "frame_error_threshold": Curve(
+                    CURVE_THRESHOLDS, frame_error_curve(row_frames, eval_errors, frames),
+                    "threshold (× upper-arm length)", "frame error rate",
+                ),
             },
             details={
                 "evaluated_joints": list(self.evaluated),
@@ -280,7 +302,7 @@ class Pose2DAccuracy(Metric):
                 "truth_topic": self.truth_topic,
             },
             percent=frozenset(k for k in summary if k != "frames"),
-            lower_is_better=frozenset({"frame_error_rate"}),
+            lower_is_better=frozenset({"frame_error_rate", "gross_frame_error_rate"}),
         )
 
 

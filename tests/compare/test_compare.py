@@ -92,6 +92,23 @@ def test_pck_curve_counts_joints_within_each_threshold(recordings, truth):
     assert curve[1.0] == pytest.approx(19 / 20)
 
 
+def test_frame_error_rate_against_the_threshold_and_the_gross_errors_of_the_paper(recordings, truth):
+    run = recordings("a.mcap", {"/infer/pose2d": RUN_A})
+
+    score = compare([run], truth, metrics=[Pose2DAccuracy()]).runs[0].scores[0]
+
+    curve = score.curves["frame_error_threshold"]
+    rates = dict(zip(curve.x.tolist(), curve.y, strict=True))
+    # Worst evaluated joint per frame: 0, 0.6, missing, 0.6, 0 upper arms.
+    assert rates[0.0] == pytest.approx(3 / 5)
+    assert rates[0.5] == pytest.approx(score.summary["frame_error_rate"]) == pytest.approx(3 / 5)
+    assert rates[0.55] == pytest.approx(3 / 5)
+    assert rates[0.6] == pytest.approx(1 / 5)
+    assert rates[1.0] == pytest.approx(1 / 5)
+    # Only the missing wrist of frame 2 is more than an upper arm off.
+    assert score.summary["gross_frame_error_rate"] == pytest.approx(1 / 5)
+
+
 def test_a_dropped_frame_is_aligned_by_index_and_counts_as_wrong(recordings, truth):
     exact_but_frame_2 = [truth_pose(f) for f in range(5) if f != 2]
     run = recordings("b.mcap", {
