@@ -254,26 +254,30 @@ def _pairs_distinct(
 
 
 def _shape_groups(
-    a: np.ndarray, b: np.ndarray, a_class: np.ndarray, b_class: np.ndarray, width_index: np.ndarray,
-    distinct: bool,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Group pairs whose rectangle is the same up to an integer translation: the same width, the
-    same fractional part of the start (``a_class``) and of the end (``b_class``) and the same
-    integer offset, hence bit-identical ``b − a``. Returns a pair of each group and each pair's
-    group; each pair is its own group when the starts' and the ends' fractions are ``distinct``
-    (detected candidates)."""
-    if distinct:
-        return np.arange(len(a)), np.arange(len(a))
-    offset = np.floor(b) - np.floor(a)
-    low = offset.min(axis=0)
-    spread = (offset.max(axis=0) - low + 1).astype(np.int64)
-    sizes = [int(width_index.max()) + 1, int(a_class.max()) + 1, int(b_class.max()) + 1, *spread]
-    n_keys = float(np.prod(np.array(sizes, dtype=np.float64)))
+    start_floor: np.ndarray, end_floor: np.ndarray, a_index: np.ndarray, b_index: np.ndarray,
+    start_class: np.ndarray, end_class: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Group pairs (start ``a_index[p]``, end ``b_index[p]``) whose rectangle is the same up to an
+    integer translation: the same fractional part of the start (its class) and of the end and the
+    same integer offset ``end_floor − start_floor``, hence bit-identical ``b − a``. Returns a pair
+    of each group and each pair's group, or ``None`` when the keys would not fit in 64 bits.
+
+    A pair's key is the sum of one number of its start and one of its end, both worked out per
+    point: the offset ``(dx, dy)`` is ``dx · n_dy + dy`` of the points' own codes ``x · n_dy + y``."""
+    low = end_floor.min(axis=0) - start_floor.max(axis=0)
+    spread = end_floor.max(axis=0) - start_floor.min(axis=0) - low + 1
+    n_end_classes = int(end_class.max()) + 1
+    n_cells = float(spread[0]) * float(spread[1])
+    n_keys = (float(start_class.max()) + 1.0) * n_end_classes * n_cells
     if n_keys >= 2**62:
-        return np.arange(len(a)), np.arange(len(a))
-    cell = (offset - low).astype(np.int64)
-    key = (((width_index * sizes[1] + a_class) * sizes[2] + b_class) * sizes[3] + cell[:, 0]) * sizes[4] + cell[:, 1]
-    if n_keys > 8 * len(a):
+        return None
+    n_cells, n_dy = int(n_cells), int(spread[1])
+    start_key = start_class * (n_end_classes * n_cells) - start_floor[:, 0] * n_dy - start_floor[:, 1]
+    start_key -= int(low[0]) * n_dy + int(low[1])
+    end_key = end_class * n_cells + end_floor[:, 0] * n_dy + end_floor[:, 1]
+    key = start_key[a_index]
+    key += end_key[b_index]
+    if n_keys > 8 * len(key):
         _, member, group = np.unique(key, return_index=True, return_inverse=True)
         return member, group
     # Few possible keys (a regular grid of candidates): number them without sorting.
@@ -281,7 +285,7 @@ def _shape_groups(
     used[key] = True
     group = (np.cumsum(used) - 1)[key]
     member = np.empty(int(group.max()) + 1, dtype=np.int64)
-    member[group] = np.arange(len(a))
+    member[group] = np.arange(len(key))
     return member, group
 
 
@@ -306,124 +310,160 @@ _MIN_RUN = 256
 _SPAN_SPREAD = 1.25
 
 
+def _margin_needed(shapes: _Shapes, by_columns: np.ndarray, start_floor: np.ndarray,
+                   shape: tuple[int, int]) -> int:
+    """A padding of the prefix sums within which every line a pair reads lies: the pairs' starts
+    (where a line that meets nothing reads) and their rectangles' lines and box columns, bounded
+    per scan direction by the extremes of the starts and of the shapes taken apart."""
+    height, width = shape
+    reach = 0.0
+    for columns, n_lines, ends in ((False, height, width), (True, width, height)):
+        mine = by_columns == columns
+        if not mine.any():
+            continue
+        line, column = start_floor[:, 0 if columns else 1], start_floor[:, 1 if columns else 0]
+        line_lo, line_hi, column_lo, column_hi = line.min(), line.max(), column.min(), column.max()
+        first, count = shapes.first_line[mine], shapes.n_lines[mine]
+        reach = max(
+            reach, -line_lo, line_hi - (n_lines - 1), -column_lo, column_hi - ends,
+            -(line_lo + first.min()), line_hi + (first + np.maximum(count, 1)).max() - n_lines,
+            -(column_lo + shapes.columns[0][mine].min()),
+            column_hi + shapes.columns[1][mine].max() + 1 - ends,
+        )
+    return int(np.ceil(reach))
+
+
 def _count_pairs(
     images: list[MotionPixelSums], layers: list[tuple[int, int]], half_widths: np.ndarray,
-    a: np.ndarray, b: np.ndarray, a_class: np.ndarray, b_class: np.ndarray, distinct: bool,
+    starts: np.ndarray, ends: np.ndarray, a_index: np.ndarray, b_index: np.ndarray,
+    classes: tuple[np.ndarray, np.ndarray] | None,
 ) -> np.ndarray:
-    """Pixels inside each rectangle ``a[p] → b[p]`` (P×2) per layer ``(image, half width)``
-    (indices into ``images`` and ``half_widths``), ``len(layers) × P``; ``a_class``, ``b_class``
-    and ``distinct`` as :func:`_shape_groups` takes them.
+    """Pixels inside each rectangle ``starts[a_index[p]] → ends[b_index[p]]`` per layer ``(image,
+    half width)`` (indices into ``images`` and ``half_widths``), ``len(layers) × P``. ``classes``
+    (each start's and each end's fraction class, :func:`_fraction_classes`) lets pairs of one
+    shape share its lines (:func:`_shape_groups`); ``None``: each pair is its own shape.
 
     Each pair scans whichever of rows or columns it spans fewer of (the columns are the rows of
     the transposed image, the pair mirrored with it). The lines' intervals are found once per
-    shape (:func:`_shape_groups`) as offsets into the padded prefix sums (:class:`MotionPixelSums`);
-    a pair's count in each image of that width is then the sum of two gathers at its start's own
-    offset."""
+    shape as offsets into the padded prefix sums (:class:`MotionPixelSums`); a pair's count in
+    each image of that width is then the sum of two gathers at its start's own offset. All that
+    depends on a pair alone is worked out per point (its start's offset) or per shape."""
     height, width = images[0].shape
-    n_pairs = len(a)
-    width_index = np.repeat(np.arange(len(half_widths)), n_pairs)
-    half_width = half_widths[width_index]
-    a, b = np.tile(a, (len(half_widths), 1)), np.tile(b, (len(half_widths), 1))
-    delta = b - a
+    n_pairs, n_widths = len(a_index), len(half_widths)
+    start_floor = np.floor(starts).astype(np.int64)
+    groups = None if classes is None else _shape_groups(
+        start_floor, np.floor(ends).astype(np.int64), a_index, b_index, *classes
+    )
+    if groups is None:
+        first_a, first_b, group = a_index, b_index, None
+    else:
+        first_a, first_b, group = a_index[groups[0]], b_index[groups[0]], groups[1]
+    # The shapes, width-major: shape w · n_shapes + g is group g at width w.
+    n_shapes = len(first_a)
+    a = np.tile(starts[first_a], (n_widths, 1))
+    delta = np.tile(ends[first_b], (n_widths, 1)) - a
+    half_width = np.repeat(half_widths, n_shapes)
     length = np.hypot(delta[:, 0], delta[:, 1])
     rows_spanned = np.abs(delta[:, 1]) + 2.0 * half_width * np.abs(delta[:, 0]) / length
     columns_spanned = np.abs(delta[:, 0]) + 2.0 * half_width * np.abs(delta[:, 1]) / length
     by_columns = rows_spanned > columns_spanned
     scan_a = np.where(by_columns[:, None], a[:, ::-1], a)
-    whole = np.floor(scan_a).astype(np.int64)
-    first, group = _shape_groups(a, b, np.tile(a_class, len(half_widths)),
-                                 np.tile(b_class, len(half_widths)), width_index, distinct)
-    if distinct:  # each pair its own shape: no copies by `first` and `group`
-        shapes = _Shapes.of(scan_a - whole, np.where(by_columns[:, None], delta[:, ::-1], delta), half_width)
-    else:
-        shapes = _Shapes.of(
-            scan_a[first] - whole[first],
-            np.where(by_columns[first, None], delta[first, ::-1], delta[first]),
-            half_width[first],
-        )
-    # Pad the tables as far as the pairs' starts (where a line that meets nothing reads) and
-    # rectangles reach out of the image: lines 0 … n_lines − 1, column ends 0 … ends.
-    n_lines, ends = np.where(by_columns, width, height), np.where(by_columns, height, width)
-    # Each pair's shape's first line, line count and box columns.
-    shape_first, shape_count, shape_left, shape_right = (
-        (shapes.first_line, shapes.n_lines, *shapes.columns) if distinct
-        else (shapes.first_line[group], shapes.n_lines[group], shapes.columns[0][group], shapes.columns[1][group])
-    )
-    first_line = whole[:, 1] + shape_first
-    reach = np.stack([
-        -whole[:, 1], whole[:, 1] - (n_lines - 1), -whole[:, 0], whole[:, 0] - ends,
-        -first_line, first_line + np.maximum(shape_count, 1) - n_lines,
-        -(whole[:, 0] + shape_left), whole[:, 0] + shape_right + 1 - ends,
-    ])
-    margin = max([image.margin for image in images] + [int(reach.max())])
+    scan_delta = np.where(by_columns[:, None], delta[:, ::-1], delta)
+    shapes = _Shapes.of(scan_a - np.floor(scan_a), scan_delta, half_width)
+    needed = _margin_needed(shapes, by_columns, start_floor, (height, width))
+    margin = max([image.margin for image in images] + [needed])
     tables = [image.padded(margin).table for image in images]
-    stride = np.where(by_columns, height + 1, width + 1) + 2 * margin
-    base = (np.where(by_columns, (height + 2 * margin) * (width + 1 + 2 * margin), 0)
-            + (whole[:, 1] + margin) * stride + whole[:, 0] + margin)
+    row_stride, column_stride = width + 1 + 2 * margin, height + 1 + 2 * margin
+    stride = np.where(by_columns, column_stride, row_stride)
+    # Each start's offset in the row sums and in the column sums (the table's second block).
+    start_row = (start_floor[:, 1] + margin) * row_stride + start_floor[:, 0] + margin
+    start_column = ((height + 2 * margin) * row_stride
+                    + (start_floor[:, 0] + margin) * column_stride + start_floor[:, 1] + margin)
+    pair_row, pair_column = start_row[a_index], start_column[a_index]
     counts = np.zeros((len(layers), n_pairs), dtype=np.int64)
     # A rectangle holds at most every pixel: summed in 32 bits where that cannot overflow (twice
     # as fast as numpy's default 64).
     total_dtype = np.int32 if height * width < 2**31 else np.int64
-    for w, chunk, pairs, span, rank_start in _runs(shapes, first, group, width_index, len(half_widths), distinct):
+    for w in range(n_widths):
         mine = [(k, tables[image]) for k, (image, layer_width) in enumerate(layers) if layer_width == w]
-        if rank_start is not None:  # several pairs of a shape: its lines' offsets serve them all
-            offsets = shapes.offsets(chunk, span, stride[first[chunk]])
-            offsets = offsets[:, :, rank_start]
-            offsets += base[pairs]
-        else:  # each shape one pair's
-            offsets = shapes.offsets(chunk, span, stride[first[chunk]], base[pairs])
-        for k, table in mine:
-            ends_read = np.take(table, offsets)
-            counts[k, pairs - w * n_pairs] = np.subtract(
-                ends_read[1], ends_read[0], out=ends_read[1]
-            ).sum(axis=0, dtype=total_dtype)
+        offset = w * n_shapes
+        columns_w = by_columns[offset : offset + n_shapes]
+        base = np.where(columns_w if group is None else columns_w[group], pair_column, pair_row)
+        for chunk, pairs, span, rank in _runs(shapes.n_lines[offset : offset + n_shapes], group):
+            if span <= 0:
+                continue
+            shape_ids = chunk + offset
+            if rank is not None:  # several pairs of a shape: its lines' offsets serve them all
+                offsets = shapes.offsets(shape_ids, span, stride[shape_ids])
+                offsets = offsets[:, :, rank]
+                offsets += base[pairs]
+            else:  # each shape one pair's, in the same order
+                offsets = shapes.offsets(shape_ids, span, stride[shape_ids], base[pairs])
+            for k, table in mine:
+                ends_read = np.take(table, offsets)
+                counts[k, pairs] = np.subtract(ends_read[1], ends_read[0], out=ends_read[1]).sum(
+                    axis=0, dtype=total_dtype
+                )
     return counts
 
 
-def _runs(
-    shapes: _Shapes, first: np.ndarray, group: np.ndarray, width_index: np.ndarray, n_widths: int,
-    distinct: bool,
-):
-    """The runs :func:`_count_pairs` counts at once: ``(width, shapes, pairs, span, position)``,
-    ``position`` each pair's shape among the run's shapes (``None`` when each shape is one pair's,
-    in the same order). Few distinct pairs make one run per width; more go by width, then span
-    (:func:`_span_chunks`), each shape's pairs together."""
-    if distinct and len(first) <= _FEW_PAIRS * n_widths:
-        n_pairs = len(first) // n_widths
-        for w in range(n_widths):
-            run = np.arange(w * n_pairs, (w + 1) * n_pairs)
-            span = int(shapes.n_lines[run].max())
-            if span > 0:
-                yield w, run, run, span, None
+def _runs(n_lines: np.ndarray, group: np.ndarray | None):
+    """The runs :func:`_count_pairs` counts at once among shapes of ``n_lines`` lines each, the
+    pairs' shapes ``group`` (``None``: shape ``p`` is pair ``p``'s): ``(shapes, pairs, span,
+    position)``, ``position`` each pair's shape among the run's shapes (``None`` when each shape
+    is one pair's, in the same order). Few pairs, each its own shape, make one run; more go by
+    span (:func:`_span_chunks`), each shape's pairs together."""
+    if group is None and len(n_lines) <= _FEW_PAIRS:
+        run = np.arange(len(n_lines))
+        yield run, run, int(n_lines.max()), None
         return
-    shape_width = width_index[first]
-    shape_order = np.lexsort((shapes.n_lines, shape_width))
-    rank = np.empty_like(shape_order)
-    rank[shape_order] = np.arange(len(shape_order))
-    if distinct:
-        pair_order, pairs_per_shape = shape_order, np.ones(len(first), dtype=np.int64)
-        pair_bounds = np.arange(len(first) + 1)
+    shape_order = np.argsort(n_lines, kind="stable")
+    if group is None:
+        pair_order, pairs_per_shape = shape_order, np.ones(len(n_lines), dtype=np.int64)
+        pair_bounds = np.arange(len(n_lines) + 1)
+        shape_rank = None
     else:
+        rank = np.empty_like(shape_order)
+        rank[shape_order] = np.arange(len(shape_order))
         # Stable sorts of 16-bit keys are radix sorts: linear in the pairs.
-        pair_order = np.argsort(rank[group].astype(np.int16 if len(rank) < 2**15 else np.int64), kind="stable")
-        pairs_per_shape = np.bincount(group, minlength=len(first))[shape_order]
+        shape_rank = rank[group]
+        key_type = np.int16 if len(rank) < 2**15 else np.int64
+        pair_order = np.argsort(shape_rank.astype(key_type), kind="stable")
+        shape_rank = shape_rank[pair_order]
+        pairs_per_shape = np.bincount(group, minlength=len(n_lines))[shape_order]
         pair_bounds = np.concatenate([[0], np.cumsum(pairs_per_shape)])
-    width_bounds = np.searchsorted(shape_width[shape_order], np.arange(n_widths + 1))
-    for w in range(n_widths):
-        low, high = width_bounds[w], width_bounds[w + 1]
-        for start, stop, span in _span_chunks(shapes.n_lines[shape_order[low:high]], pairs_per_shape[low:high]):
-            start, stop = start + low, stop + low
-            if span <= 0:
-                continue
-            chunk = shape_order[start:stop]
-            pairs = pair_order[pair_bounds[start] : pair_bounds[stop]]
-            yield w, chunk, pairs, span, (rank[group[pairs]] - start if len(pairs) > len(chunk) else None)
+    for start, stop, span in _span_chunks(n_lines[shape_order], pairs_per_shape):
+        low, high = pair_bounds[start], pair_bounds[stop]
+        several = shape_rank is not None and high - low > stop - start
+        yield (shape_order[start:stop], pair_order[low:high], span,
+               shape_rank[low:high] - start if several else None)
 
 
 _FEW_PAIRS = 64
 """Up to this many pairs (a refined girdle's few upper arms), :func:`limb_counts` does not look
 for pairs of one shape and counts each width's in one run: finding and sorting them costs more
 than counting them."""
+
+
+_ROUNDING = 1e-12
+"""Relative error far above that of ``x² + y²`` and of ``hypot`` (a few 1e-16)."""
+
+
+def _pairs_within(starts: np.ndarray, ends: np.ndarray, max_length: float) -> np.ndarray:
+    """Flat indices ``start · len(ends) + end`` of the pairs ``0 < hypot(Δx, Δy) ≤ max_length``.
+
+    ``hypot`` is taken only of the pairs whose ``Δx² + Δy²`` lies within rounding of
+    ``max_length²``: for all others the squares decide alike, at a tenth of the cost."""
+    across = ends[None, :, 0] - starts[:, None, 0]
+    down = ends[None, :, 1] - starts[:, None, 1]
+    squared = across * across
+    squared += down * down
+    limit = max_length * max_length
+    kept = squared <= limit * (1.0 - _ROUNDING)
+    unsure = np.flatnonzero(~kept & (squared < limit * (1.0 + _ROUNDING)))
+    kept.ravel()[unsure] = np.hypot(across.ravel()[unsure], down.ravel()[unsure]) <= max_length
+    kept &= (across != 0) | (down != 0)
+    return np.flatnonzero(kept)
 
 
 class Limb(NamedTuple):
@@ -466,9 +506,7 @@ def limb_counts(
     first_end = np.cumsum([0] + [len(points) for points in ends])
     pairs, ia, ib = [], [], []
     for k, limb in enumerate(limbs):
-        delta = ends[k][None, :, :] - starts[k][:, None, :]
-        length = np.hypot(delta[..., 0], delta[..., 1])
-        kept = np.flatnonzero((length > 0) & (length <= limb.max_length))
+        kept = _pairs_within(starts[k], ends[k], limb.max_length)
         i, j = np.divmod(kept, len(ends[k]))
         pairs.append(kept)
         ia.append(i + first_start[k])
@@ -476,18 +514,17 @@ def limb_counts(
     all_starts, all_ends = np.concatenate(starts), np.concatenate(ends)
     a_index, b_index = np.concatenate(ia), np.concatenate(ib)
     values = np.zeros((len(layers), 0), dtype=np.int64)
-    if 0 < len(a_index) <= _FEW_PAIRS:  # no sharing worth looking for: each point its own class
+    half_widths = np.asarray(widths, dtype=np.float64) / 2.0
+    if 0 < len(a_index) <= _FEW_PAIRS:  # no sharing worth looking for: each pair its own shape
         values = _count_pairs(
-            images, layer_index, np.asarray(widths, dtype=np.float64) / 2.0,
-            all_starts[a_index], all_ends[b_index], a_index, b_index, True,
+            images, layer_index, half_widths, all_starts, all_ends, a_index, b_index, None
         )
     elif len(a_index):
         start_class, end_class = _fraction_classes(all_starts), _fraction_classes(all_ends)
         distinct = _pairs_distinct(start_class, end_class, first_start, first_end)
         values = _count_pairs(
-            images, layer_index, np.asarray(widths, dtype=np.float64) / 2.0,
-            all_starts[a_index], all_ends[b_index], start_class[a_index], end_class[b_index],
-            distinct,
+            images, layer_index, half_widths, all_starts, all_ends, a_index, b_index,
+            None if distinct else (start_class, end_class),
         )
     out, done = [], 0
     for k, kept in enumerate(pairs):

@@ -35,7 +35,6 @@ from plugins.inference.bp import (
 from plugins.inference.limb_evidence import (
     Limb,
     MotionPixelSums,
-    band_contrast,
     limb_counts,
     log_limb_likelihood,
 )
@@ -166,6 +165,19 @@ def _foreground_log_likelihood(contrast: np.ndarray, unit: float, params: Eviden
     )
 
 
+def _tabulated(function, keys: np.ndarray) -> np.ndarray:
+    """``function(keys)`` of integer ``keys``, evaluated once per value of their range when that is
+    shorter than they are (a frame's limb counts: a few hundred values over ~50 000 pairs) and
+    looked up. The same numbers: numpy's arithmetic and logarithms of an entry do not depend on
+    the array it is in."""
+    if keys.size == 0:
+        return function(keys)
+    low, high = int(keys.min()), int(keys.max())
+    if high - low + 1 >= keys.size:
+        return function(keys)
+    return function(np.arange(low, high + 1))[keys - low]
+
+
 def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> FrameEvidence:
     """Count motion pixels in every upper-arm and lower-arm rectangle of the frame's candidates and
     map them through Eq. (5), adding the foreground's band contrast when the frame has one; score
@@ -195,17 +207,21 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         del limbs["lower", "r"]
     log_limb = {}
     for key, counts in zip(limbs, limb_counts(layers, list(limbs.values())), strict=True):
-        log_limb[key] = _log_likelihood(counts[0], unit, params)
+        log_limb[key] = _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts[0])
         if with_foreground:
-            contrast = band_contrast(counts[1], counts[2])
-            log_limb[key] = log_limb[key] + _foreground_log_likelihood(contrast, unit, params)
+            # The band contrast is a half-integer, band_contrast(inside, with_flanks) exactly
+            # (3 · inside − with_flanks) / 2: tabulated by that numerator.
+            log_limb[key] = log_limb[key] + _tabulated(
+                lambda twice: _foreground_log_likelihood(twice / 2.0, unit, params),
+                3 * counts[1] - counts[2],
+            )
     if shared_lower:
         log_limb["lower", "r"] = log_limb["lower", "l"]
     log_upper = {side: log_limb["upper", side][0] for side in SIDES}
     log_lower = {side: log_limb["lower", side] for side in SIDES}
-    gap = np.linalg.norm(
-        observation.candidates["wrist_l"][:, None] - observation.candidates["wrist_r"][None], axis=2
-    )
+    left, right = observation.candidates["wrist_l"], observation.candidates["wrist_r"]
+    across, down = left[:, None, 0] - right[None, :, 0], left[:, None, 1] - right[None, :, 1]
+    gap = np.sqrt(across * across + down * down)  # np.linalg.norm's sum, without its 3-D copy
     log_wrist_pair = np.where(gap < HAND_SPAN * unit, -params.wrist_separation, 0.0)
     return FrameEvidence(observation, params, log_upper, log_lower, log_hand, log_wrist_pair)
 
@@ -257,8 +273,14 @@ def temporal_links(
         if same is not None:
             links.append(links[same])
             continue
-        delta = pair[0][:, None, :] - pair[1][None]
-        links.append(-np.einsum("abk,abk->ab", delta, delta) / (2.0 * sigma**2))
+        # |s^t − s^{t+1}|² summed as np.einsum sums it (x² + y²), each coordinate's differences
+        # in place: a 3-D difference and einsum over it cost five times as much.
+        squared = pair[0][:, None, 0] - pair[1][None, :, 0]
+        squared *= squared
+        down = pair[0][:, None, 1] - pair[1][None, :, 1]
+        down *= down
+        squared += down
+        links.append(np.divide(np.negative(squared, out=squared), 2.0 * sigma**2, out=squared))
     before.links[key] = links
     return links
 

@@ -142,7 +142,9 @@ class ArmPriors:
             # The log of the whole table once: numpy's log of an entry does not depend on the
             # array it is taken in, so this equals the log of the entries looked up.
             self._log_tables[pair] = np.log(self.tables[pair])
-        return self._log_tables[pair][cells_i[:, None], cells_j[None, :]]
+        # Rows, then columns of them: a third of the time of one 2-D fancy index, and C-ordered
+        # like it (``[:, cells_j]`` would not be), so that BP sums in the same order.
+        return self._log_tables[pair][cells_i].take(cells_j, axis=1)
 
     def log_marginal(self, joint: str, points: np.ndarray) -> np.ndarray:
         """``log P(s_i)`` of normalised positions: the marginal of ``P_ij`` over the other joint,

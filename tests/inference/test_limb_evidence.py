@@ -8,6 +8,7 @@ import pytest
 from plugins.inference.limb_evidence import (
     Limb,
     MotionPixelSums,
+    _pairs_within,
     band_contrast,
     limb_band_contrast,
     limb_counts,
@@ -199,3 +200,32 @@ def test_prefix_sums_count_the_set_pixels_before_each_column_and_row(shape):
         expected = np.concatenate([np.zeros((len(image), 1), int), np.cumsum(image, axis=1)], axis=1)
         np.testing.assert_array_equal(table, expected)
     np.testing.assert_array_equal(MotionPixelSums.from_mask(mask, margin=2).rows, sums.rows)
+
+
+def test_pairs_within_a_length_are_those_hypot_keeps():
+    # The squares decide every pair but those within rounding of the limit, which hypot decides:
+    # grid points at exact limit distances (3-4-5, diagonals), random points, no limit at all.
+    rng = np.random.default_rng(11)
+    grid = np.stack(np.meshgrid(np.arange(0, 64, 8.0), np.arange(0, 48, 8.0)), -1).reshape(-1, 2)
+    limits = (40.0, 8 * np.sqrt(13.0), 8 * np.sqrt(2.0), 0.0, np.inf)
+    cases = [(grid, grid, limit) for limit in limits]
+    cases += [(rng.uniform(-20, 80, (25, 2)), rng.uniform(-20, 80, (30, 2)), rng.uniform(1, 60))
+              for _ in range(20)]
+    for starts, ends, limit in cases:
+        delta = ends[None] - starts[:, None]
+        length = np.hypot(delta[..., 0], delta[..., 1])
+        np.testing.assert_array_equal(
+            _pairs_within(starts, ends, limit), np.flatnonzero((length > 0) & (length <= limit))
+        )
+
+
+def test_pairs_of_one_shape_found_among_scattered_offsets_count_as_the_brute_force():
+    # Two far-apart clusters of grid points: more possible offsets than pairs, so the shapes are
+    # found by sorting their keys instead of marking them in a table.
+    rng = np.random.default_rng(12)
+    mask = (rng.random((120, 160)) < 0.4).astype(np.uint8)
+    cluster = np.stack(np.meshgrid(np.arange(0, 24, 6.0), np.arange(0, 24, 6.0)), -1).reshape(-1, 2)
+    starts = np.concatenate([cluster + [4.5, 4.5], cluster + [130.5, 90.5]])
+    ends = np.concatenate([cluster + [10.0, 2.0], cluster + [120.0, 95.0]])
+    fast = limb_pixel_counts(mask, starts, ends, 5.0)
+    np.testing.assert_array_equal(fast, limb_pixel_counts_brute_force(mask, starts, ends, 5.0))

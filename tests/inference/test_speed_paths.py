@@ -1,7 +1,7 @@
 """The fast paths of belief propagation and the arm model give the answers of the plain ones:
 stacked pairs and probability-space trees, tables given as probabilities, single-precision
 products, shared product groups, lazy messages, views batched, a uniform grid's shared temporal
-links."""
+links; the arm model's tabulated logistics and in-place tables, to the bit."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from plugins.inference.bp import (
     belief_propagation_many,
     scaled_table,
 )
+from plugins.inference.limb_evidence import Limb, MotionPixelSums, band_contrast, limb_counts
 from plugins.inference.model import arm_network, frame_evidence, infer_arms, temporal_links
 from plugins.inference.priors import ArmPriors
 from tests.inference.synthetic import arm_pose, grid_candidates, observation
@@ -203,3 +204,88 @@ def test_window_inference_with_single_precision_tables_matches_double(monkeypatc
     evidences = [frame_evidence(observation(p, frame=t, candidates=points), model.EvidenceParams())
                  for t, p in enumerate(poses)]
     assert arm_network(evidences, priors["front"], scaled=True).scaled_pairwise is not None
+
+
+def test_tabulated_logistics_equal_the_logistic_of_each_count_to_the_bit():
+    rng = np.random.default_rng(13)
+    params, unit = model.EvidenceParams(), 27.3
+    counts = rng.integers(0, 900, (40, 300))
+    inside = rng.integers(0, 300, counts.shape)
+    with_flanks = inside + rng.integers(0, 500, counts.shape)
+
+    def energy(c):
+        return model._log_likelihood(c, unit, params)
+
+    def foreground(twice):
+        return model._foreground_log_likelihood(twice / 2.0, unit, params)
+
+    direct = energy(counts)
+    tabulated = model._tabulated(energy, counts)
+    assert tabulated.view(np.int64).tolist() == direct.view(np.int64).tolist()
+    contrast = model._foreground_log_likelihood(band_contrast(inside, with_flanks), unit, params)
+    tabulated = model._tabulated(foreground, 3 * inside - with_flanks)
+    assert tabulated.view(np.int64).tolist() == contrast.view(np.int64).tolist()
+    # Keys spread wider than they are many, and none at all: evaluated as they are.
+    for keys in (np.array([0, 10**6]), np.zeros((0, 5), dtype=np.int64)):
+        np.testing.assert_array_equal(model._tabulated(energy, keys), energy(keys))
+
+
+def test_temporal_links_equal_the_squared_differences_summed_by_einsum_to_the_bit():
+    rng = np.random.default_rng(14)
+    pose = arm_pose({"l": 0.5, "r": 0.6}, {"l": 1.0, "r": 1.2})
+    evidences = []
+    for frame in (0, 1):
+        obs = observation(pose, frame=frame)
+        obs.candidates = {name: rng.uniform([0, 0], [320, 240], (int(rng.integers(5, 60)), 2))
+                          for name in obs.candidates}
+        evidences.append(frame_evidence(obs, model.EvidenceParams()))
+    before, after = evidences
+    sigma = 0.25 * (before.person.unit + after.person.unit) / 2.0
+    for name, link in zip(model.STATE_JOINTS, temporal_links(before, after, 0.25), strict=True):
+        points = before.observation.candidates[name], after.observation.candidates[name]
+        delta = points[0][:, None] - points[1][None]
+        expected = -np.einsum("abk,abk->ab", delta, delta) / (2.0 * sigma**2)
+        assert link.view(np.int64).tolist() == expected.view(np.int64).tolist()
+
+
+def test_frame_evidence_equals_its_formulas_counted_limb_by_limb():
+    # The tabulated logistics, the shared lower arms and the wrists' gaps against Eq. (5) of
+    # each limb's own counts and np.linalg.norm.
+    rng = np.random.default_rng(15)
+    pose = arm_pose({"l": 0.4, "r": 0.7}, {"l": 1.1, "r": 0.9})
+    obs = observation(pose)
+    foreground = (rng.random((240, 320)) < 0.3).astype(np.uint8)
+    obs.foreground = MotionPixelSums.from_mask(foreground)
+    params = model.EvidenceParams()
+    evidence = frame_evidence(obs, params)
+    unit, width = obs.person.unit, params.limb_width * obs.person.unit
+    for side in "lr":
+        elbows, wrists = obs.candidates[f"elbow_{side}"], obs.candidates[f"wrist_{side}"]
+        energy, inside, flanks = limb_counts(
+            [(obs.energy, width), (obs.foreground, width), (obs.foreground, 3.0 * width)],
+            [Limb(elbows, wrists, params.max_lower_arm * unit)],
+        )[0]
+        expected = (model._log_likelihood(energy, unit, params)
+                    + model._foreground_log_likelihood(band_contrast(inside, flanks), unit, params))
+        assert evidence.log_lower[side].view(np.int64).tolist() == expected.view(np.int64).tolist()
+    wrists = obs.candidates["wrist_l"], obs.candidates["wrist_r"]
+    gap = np.linalg.norm(wrists[0][:, None] - wrists[1][None], axis=2)
+    expected = np.where(gap < model.HAND_SPAN * unit, -params.wrist_separation, 0.0)
+    np.testing.assert_array_equal(evidence.log_wrist_pair, expected)
+    assert evidence.wrists_can_meet
+
+
+def test_network_tables_are_c_ordered_as_the_plain_computations_make_them():
+    # BP sums in memory order: a table made faster in another layout would move the beliefs in
+    # their last bits.
+    rng = np.random.default_rng(16)
+    pose = arm_pose({"l": 0.5, "r": 0.6}, {"l": 1.0, "r": 1.2})
+    evidences = []
+    for frame in (0, 1):
+        obs = observation(pose, frame=frame)
+        obs.candidates = {name: rng.uniform([60, 20], [260, 180], (30 + 5 * k, 2))
+                          for k, name in enumerate(obs.candidates)}
+        evidences.append(frame_evidence(obs, model.EvidenceParams()))
+    terms, lower = model.frame_factors(evidences[0], ArmPriors.uniform("front"))
+    tables = [*lower, evidences[0].log_wrist_pair, *temporal_links(*evidences, 0.25)]
+    assert all(table.ndim == 2 and table.flags.c_contiguous for table in tables)
