@@ -858,9 +858,12 @@ def _batched(
     iteration is then about ten array operations per batch (Eq. 13 for a whole batch of
     ``(i, j)`` of every network at once; Eq. 14 at the end). Above :data:`_STACK_LIMIT` states
     (uniform candidates) the products run per table on unpadded tables, one product for all the
-    messages of a batch that share a table (:func:`_shared_products`), the rest of a batch still
-    at once. Sum-product's tables are the networks' :class:`ScaledTable` s (made
-    here for a network that does not carry them), laid out in update order.
+    messages of a batch that share a table, the rest of a batch still at once; the products'
+    buffers and views are laid out once per set of networks still iterating
+    (:func:`_batch_products`): the products are bound by streaming the tables from memory, so
+    what an iteration can save is the indexing around them. Sum-product's tables are the
+    networks' :class:`ScaledTable` s (made here for a network that does not carry them), laid
+    out in update order.
     """
     first = networks[0]
     for other in networks[1:]:
@@ -891,22 +894,24 @@ def _batched(
         bounds = np.cumsum([0, *(len(b) for b in plan.batches)]).tolist()
         per_edge = mode == "sum" and width > _STACK_LIMIT
         spans = list(zip(bounds, bounds[1:], strict=False))
+        # Per directed edge its source's evidence, shifted for sum-product by the table's row
+        # maxima, through flat indices (a boolean mask over two axes costs twice as much).
+        evidence = np.take(unary, plan.src, axis=1).reshape(views, -1)
         # Laid out in update order, each batch's tables are a contiguous slice.
         if mode == "max":
             stacked = _log_stack(networks, width, order)
-            row_max = np.zeros(stacked.shape[:3])
             dtype = np.dtype(np.float64)
         else:
             scaled, shifts = _scaled_tables(networks)  # per network and directed edge
-            row_max = np.zeros((views, count, width))
-            row_max[:, real[plan.src]] = np.concatenate(shifts).reshape(views, -1)
-            row_max = row_max[:, order]
+            evidence[:, np.flatnonzero(real[plan.src])] += np.concatenate(shifts).reshape(views, -1)
             dtype = np.result_type(*{t.dtype for t in scaled})
         tiny, cut = np.finfo(dtype).tiny, _product_cut(dtype)  # the products' floors (ScaledTable)
         single = cut > -np.inf
         if per_edge:
-            tables = [_shared_products([scaled[e::count] for e in order[lo:hi].tolist()])
-                      for lo, hi in spans]
+            uses = [_table_uses([scaled[e::count] for e in order[lo:hi].tolist()])
+                    for lo, hi in spans]
+            tables = [_batch_products(u, range(views), hi - lo, width, dtype)
+                      for u, (lo, hi) in zip(uses, spans, strict=True)]
         else:
             if mode == "sum":
                 # Each directed edge's tables once (the sweep updates it twice), a table the
@@ -922,7 +927,7 @@ def _batched(
                         stacked[v, e, :rows, :columns] = table
                 stacked = stacked[:, order]
             tables = [stacked[:, lo:hi] for lo, hi in spans]
-        messages[:, count + 1:] = unary[:, plan.src[order]] + row_max  # source evidence, shifted
+        messages[:, count + 1:] = evidence.reshape(views, count, width)[:, order]
         dst_real = real[plan.dst]
         steps = [(b, gather, table, dst_real[b])
                  for b, gather, table in zip(plan.batches, plan.gathers, tables, strict=True)]
@@ -931,32 +936,30 @@ def _batched(
         residual = np.full(views, np.inf)
 
         def probabilities(log_messages: np.ndarray) -> np.ndarray:
-            p = np.exp(log_messages, out=np.zeros(log_messages.shape), where=dst_real)
-            return p / np.add.reduce(p, axis=2, keepdims=True)
+            # A padded entry is finite (a floored product, or 0), so zeroing it after the exp
+            # equals skipping it, at half the cost of a masked exp.
+            p = np.exp(log_messages)
+            p *= dst_real
+            p /= np.add.reduce(p, axis=2, keepdims=True)
+            return p
 
         # The networks still iterating: a network that converged leaves the batch, so each stops
         # where a separate run would, and the rest iterate on smaller arrays.
         active, working, active_unary = np.arange(views), messages, unary
         start = probabilities(working[:, :count])  # then each iteration's end is the next's start
-        while len(active) and iterations[active[0]] < max_iterations:
+        while iterations[active[0]] < max_iterations:
             for batch, gather, table, live in steps:
                 # The source's evidence and its other incoming messages, summed in that order.
                 inputs = np.add.reduce(np.take(working, gather, axis=1), axis=1)
                 # A node with no state: NaN, caught below.
                 inputs -= np.maximum.reduce(inputs, axis=2, keepdims=True)
                 if mode == "sum":
-                    weights = np.exp(inputs, dtype=dtype)
+                    weights = np.exp(inputs, out=table.weights if per_edge else None, dtype=dtype)
                     if single:
                         weights *= inputs >= cut  # keeps a NaN
                 if per_edge:
-                    summed = np.zeros_like(weights)
-                    for matrix, vs, ks in table:
-                        rows, columns = matrix.shape
-                        if isinstance(vs, int):  # one message: no gather, no scatter
-                            np.matmul(weights[vs, ks, :rows], matrix, out=summed[vs, ks, :columns])
-                        else:
-                            summed[vs, ks, :columns] = weights[vs, ks, :rows] @ matrix
-                    new = np.log(np.maximum(summed, tiny, out=summed), out=summed)
+                    table.multiply()
+                    new = np.log(np.maximum(table.summed, tiny, out=table.logs), out=table.logs)
                 elif mode == "sum":
                     summed = np.matmul(weights[:, :, None, :], table)[:, :, 0, :]
                     new = np.log(np.maximum(summed, tiny, out=summed), out=summed)
@@ -971,7 +974,8 @@ def _batched(
                     new[:, ~live] = 0.0
                 working[:, batch] = new
             end = probabilities(working[:, :count])
-            now = np.maximum.reduce(np.abs(end - start).reshape(len(active), -1), axis=1)
+            change = np.abs(np.subtract(end, start, out=start), out=start)
+            now = np.maximum.reduce(change.reshape(len(active), -1), axis=1)
             start = end
             if not np.all(np.isfinite(now)):
                 raise ValueError("a node has no state with non-zero probability")
@@ -982,18 +986,22 @@ def _batched(
                                       strict=True):
                     history[v].append(beliefs)
             going = now >= tolerance
+            if not going.any():
+                break  # all done: their messages are kept below
             if not going.all():
-                messages[active] = working
+                # Only the messages (not the evidence rows) of the networks leaving are kept.
+                messages[active[~going], :count] = working[~going, :count]
                 active, working, active_unary = active[going], working[going], active_unary[going]
                 start = start[going]
                 if per_edge:
-                    tables = [_kept(groups, going) for groups in tables]
+                    tables = [_batch_products(u, active.tolist(), hi - lo, width, dtype)
+                              for u, (lo, hi) in zip(uses, spans, strict=True)]
                 else:  # one copy of the stack, not one per batch
                     stacked = stacked[going]
                     tables = [stacked[:, lo:hi] for lo, hi in spans]
                 steps = [(b, gather, table, live)
                          for (b, gather, _, live), table in zip(steps, tables, strict=True)]
-        messages[active] = working
+        messages[active, :count] = working[:, :count]
         peak = np.where(dst_real, messages[:, :count], -np.inf).max(axis=2, keepdims=True)
         messages[:, :count] -= peak
     beliefs = beliefs_of(unary, messages, np.arange(n))
@@ -1029,39 +1037,72 @@ class _RowMessages(Mapping[tuple[int, int], np.ndarray]):
         return len(self._keys)
 
 
-ProductGroups = list[tuple[np.ndarray, np.ndarray | int, np.ndarray | int]]
+TableUses = list[tuple[np.ndarray, list[tuple[int, int]], int | None]]
 
 
-def _shared_products(matrices: list[list[np.ndarray]]) -> ProductGroups:
+def _table_uses(matrices: list[list[np.ndarray]]) -> TableUses:
     """A batch's per-edge tables (``matrices[k][v]``: edge ``k`` of the batch, network ``v``) as
-    groups ``(matrix, networks, edges)`` of the messages that multiply by the same table object:
-    each group is one matrix product, so a table streams from memory once per batch. Temporal
-    links do not depend on the view's priors, and a uniform grid gives all four joints one link
-    table: twelve messages of a batch can share one product. A group of one message holds its
-    network and edge as ints, for a product written in place."""
-    groups: dict[int, tuple[np.ndarray, list[int], list[int]]] = {}
+    each table object with the ``(network, edge)`` messages that multiply by it, and the edge
+    when they are that one edge in every network (else ``None``): those messages are one matrix
+    product, so a table streams from memory once per batch. Temporal links do not depend on the
+    view's priors, and a uniform grid can give several joints one link table."""
+    uses: dict[int, tuple[np.ndarray, list[tuple[int, int]]]] = {}
     for k, per_network in enumerate(matrices):
         for v, matrix in enumerate(per_network):
-            group = groups.setdefault(id(matrix), (matrix, [], []))
-            group[1].append(v)
-            group[2].append(k)
-    return [(matrix, vs[0], ks[0]) if len(vs) == 1 else (matrix, np.array(vs), np.array(ks))
-            for matrix, vs, ks in groups.values()]
+            uses.setdefault(id(matrix), (matrix, []))[1].append((v, k))
+    networks = len(matrices[0])
+    return [(matrix, pairs, pairs[0][1] if len(pairs) == networks
+             and all(k == pairs[0][1] for _, k in pairs) else None)
+            for matrix, pairs in uses.values()]
 
 
-def _kept(groups: ProductGroups, going: np.ndarray) -> ProductGroups:
-    """A batch's product groups for the networks still iterating, the networks renumbered."""
-    renumber = np.cumsum(going) - 1
-    kept: ProductGroups = []
-    for matrix, vs, ks in groups:
-        if isinstance(vs, int):
-            if going[vs]:
-                kept.append((matrix, int(renumber[vs]), ks))
+class _BatchProducts(NamedTuple):
+    """A batch's products for the networks still iterating, laid out once per set of networks:
+    the products read ``weights`` and write ``summed`` (``V × B × K``, whose padded columns no
+    product writes and stay 0), each bound to its views of them, so that an iteration pays for
+    neither indexing nor gathers where the messages sit in place."""
+
+    weights: np.ndarray
+    summed: np.ndarray
+    logs: np.ndarray  # the batch's new log messages, written in place
+    in_place: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # (weights, table, result) views
+    gathered: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # (table, networks, edges)
+
+    def multiply(self) -> None:
+        """``summed`` from ``weights``: every message's product by its table."""
+        for given, matrix, result in self.in_place:
+            np.matmul(given, matrix, out=result)
+        for matrix, vs, ks in self.gathered:
+            rows, columns = matrix.shape
+            self.summed[vs, ks, :columns] = self.weights[vs, ks, :rows] @ matrix
+
+
+def _batch_products(uses: TableUses, active: Sequence[int], batch_size: int, width: int,
+                    dtype: np.dtype) -> _BatchProducts:
+    """:class:`_BatchProducts` of the networks ``active`` (their indices in the batch of all).
+
+    A table with one message (of the networks still iterating) is a vector-matrix product, with
+    several one matrix product: the two round differently, and a message's rows of a matrix
+    product do not depend on the other rows. A table of one edge in every network needs no
+    gather: its weights and its results are strided views."""
+    shape = (len(active), batch_size, width)
+    weights, summed, logs = np.empty(shape, dtype), np.zeros(shape, dtype), np.empty(shape, dtype)
+    position = {v: a for a, v in enumerate(active)}
+    every = 0 if len(active) == 1 else slice(None)  # all the networks still iterating
+    in_place, gathered = [], []
+    for matrix, pairs, edge in uses:
+        rows, columns = matrix.shape
+        if edge is not None:
+            in_place.append((weights[every, edge, :rows], matrix, summed[every, edge, :columns]))
             continue
-        keep = going[vs]
-        if keep.any():
-            kept.append((matrix, renumber[vs[keep]], ks[keep]))
-    return kept
+        kept = [(position[v], k) for v, k in pairs if v in position]
+        if len(kept) == 1:
+            ((v, k),) = kept
+            in_place.append((weights[v, k, :rows], matrix, summed[v, k, :columns]))
+        elif kept:
+            vs, ks = np.array(kept).T
+            gathered.append((matrix, vs, ks))
+    return _BatchProducts(weights, summed, logs, in_place, gathered)
 
 
 def map_configuration(network: PairwiseMarkovNetwork, result: BeliefPropagationResult) -> np.ndarray:

@@ -289,3 +289,62 @@ def test_shared_and_single_products_agree():
         assert joint.iterations == alone.iterations and joint.converged == alone.converged
         for a, b in zip(alone.beliefs, joint.beliefs, strict=True):
             np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_per_edge_runs_together_equal_separate_runs_exactly():
+    # Above 128 states, with no table shared between the networks every product is a
+    # vector-matrix product as in a separate run, so each network's result — stopping at its own
+    # iteration, leaving the others to go on — must equal its separate run to the bit.
+    sizes, edges = [130, 140, 135, 131], [(0, 1), (1, 2), (2, 3), (3, 0)]
+    rng = np.random.default_rng(43)
+    networks = [random_network(rng, sizes, edges, strength=s) for s in (0.2, 0.6, 0.6, 1.0)]
+    together = belief_propagation_many(networks, tolerance=1e-8, record=[1, 2])
+    counts = set()
+    for network, joint in zip(networks, together, strict=True):
+        alone = belief_propagation(network, schedule="sequential", tolerance=1e-8, record=[1, 2])
+        assert (joint.iterations, joint.converged, joint.residual) == (
+            alone.iterations, alone.converged, alone.residual)
+        counts.add(joint.iterations)
+        for a, b in zip(alone.log_beliefs, joint.log_beliefs, strict=True):
+            np.testing.assert_array_equal(a, b)
+        for node in (1, 2):
+            np.testing.assert_array_equal(alone.history[node], joint.history[node])
+        for key in alone.log_messages:
+            np.testing.assert_array_equal(alone.log_messages[key], joint.log_messages[key])
+    assert len(counts) > 1
+
+
+@pytest.mark.parametrize("active", [[0, 1, 2], [0, 2], [1, 2], [1]])
+def test_batch_products_group_messages_by_table(active):
+    # A table several messages use is one matrix product, one message's a vector-matrix product
+    # (they round differently); whichever networks are still iterating, each message must come
+    # out as that product gives it, written in place, the padded columns left 0.
+    rng = np.random.default_rng(len(active))
+    width, count = 140, 4
+    shared = rng.random((130, 140), dtype=np.float32)  # edge 0 in every network
+    pair = rng.random((140, 120), dtype=np.float32)  # edge 1 of networks 0 and 2 only
+    twice = rng.random((120, 135), dtype=np.float32)  # edges 2 and 3 of network 1
+    own = [rng.random((140, 120), dtype=np.float32) for _ in range(3)]
+    matrices = [[shared] * 3, [pair, own[1], pair], [own[0], twice, own[2]],
+                [own[0].T.copy(), twice, own[2].T.copy()]]
+    products = bp._batch_products(bp._table_uses(matrices), active, count, width,
+                                  np.dtype(np.float32))
+    products.weights[...] = rng.random(products.weights.shape, dtype=np.float32)
+    products.multiply()
+    position = {v: a for a, v in enumerate(active)}
+    by_table: dict[int, list[tuple[int, int]]] = {}
+    for k, per_network in enumerate(matrices):
+        for v, matrix in enumerate(per_network):
+            if v in position:
+                by_table.setdefault(id(matrix), []).append((position[v], k))
+    want = np.zeros_like(products.summed)
+    tables = {id(m): m for per_network in matrices for m in per_network}
+    for key, messages in by_table.items():
+        matrix = tables[key]
+        rows, columns = matrix.shape
+        inputs = np.stack([products.weights[a, k, :rows] for a, k in messages])
+        # One message: a vector-matrix product; several: one matrix product.
+        results = [inputs[0] @ matrix] if len(messages) == 1 else list(inputs @ matrix)
+        for (a, k), result in zip(messages, results, strict=True):
+            want[a, k, :columns] = result
+    np.testing.assert_array_equal(products.summed, want)
