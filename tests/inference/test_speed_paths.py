@@ -16,7 +16,13 @@ from plugins.inference.bp import (
     scaled_table,
 )
 from plugins.inference.limb_evidence import Limb, MotionPixelSums, band_contrast, limb_counts
-from plugins.inference.model import arm_network, frame_evidence, infer_arms, temporal_links
+from plugins.inference.model import (
+    FrameEvidence,
+    arm_network,
+    frame_evidence,
+    infer_arms,
+    temporal_links,
+)
 from plugins.inference.priors import ArmPriors
 from tests.inference.synthetic import arm_pose, grid_candidates, observation
 from tests.inference.test_bp import brute_force
@@ -230,16 +236,25 @@ def test_tabulated_logistics_equal_the_logistic_of_each_count_to_the_bit():
         np.testing.assert_array_equal(model._tabulated(energy, keys), energy(keys))
 
 
-def test_temporal_links_equal_the_squared_differences_summed_by_einsum_to_the_bit():
-    rng = np.random.default_rng(14)
+def two_frames_of_random_candidates(
+    rng: np.random.Generator, sizes: list[int], low: list[float], high: list[float]
+) -> list[FrameEvidence]:
+    """Two frames of one pose whose state joints' candidates are ``sizes`` random points each,
+    uniform in the box ``low``–``high``."""
     pose = arm_pose({"l": 0.5, "r": 0.6}, {"l": 1.0, "r": 1.2})
     evidences = []
     for frame in (0, 1):
         obs = observation(pose, frame=frame)
-        obs.candidates = {name: rng.uniform([0, 0], [320, 240], (int(rng.integers(5, 60)), 2))
-                          for name in obs.candidates}
+        obs.candidates = {name: rng.uniform(low, high, (size, 2))
+                          for name, size in zip(obs.candidates, sizes, strict=True)}
         evidences.append(frame_evidence(obs, model.EvidenceParams()))
-    before, after = evidences
+    return evidences
+
+
+def test_temporal_links_equal_the_squared_differences_summed_by_einsum_to_the_bit():
+    rng = np.random.default_rng(14)
+    sizes = rng.integers(5, 60, 4).tolist()
+    before, after = two_frames_of_random_candidates(rng, sizes, [0, 0], [320, 240])
     sigma = 0.25 * (before.person.unit + after.person.unit) / 2.0
     for name, link in zip(model.STATE_JOINTS, temporal_links(before, after, 0.25), strict=True):
         points = before.observation.candidates[name], after.observation.candidates[name]
@@ -279,13 +294,7 @@ def test_network_tables_are_c_ordered_as_the_plain_computations_make_them():
     # BP sums in memory order: a table made faster in another layout would move the beliefs in
     # their last bits.
     rng = np.random.default_rng(16)
-    pose = arm_pose({"l": 0.5, "r": 0.6}, {"l": 1.0, "r": 1.2})
-    evidences = []
-    for frame in (0, 1):
-        obs = observation(pose, frame=frame)
-        obs.candidates = {name: rng.uniform([60, 20], [260, 180], (30 + 5 * k, 2))
-                          for k, name in enumerate(obs.candidates)}
-        evidences.append(frame_evidence(obs, model.EvidenceParams()))
+    evidences = two_frames_of_random_candidates(rng, [30, 35, 40, 45], [60, 20], [260, 180])
     terms, lower = model.frame_factors(evidences[0], ArmPriors.uniform("front"))
     tables = [*lower, evidences[0].log_wrist_pair, *temporal_links(*evidences, 0.25)]
     assert all(table.ndim == 2 and table.flags.c_contiguous for table in tables)
