@@ -1045,7 +1045,7 @@ def _table_uses(matrices: list[list[np.ndarray]]) -> TableUses:
     each table object with the ``(network, edge)`` messages that multiply by it, and the edge
     when they are that one edge in every network (else ``None``): those messages are one matrix
     product, so a table streams from memory once per batch. Temporal links do not depend on the
-    view's priors, and a uniform grid can give several joints one link table."""
+    view's priors, and a uniform grid over the whole frame gives all four joints one link table."""
     uses: dict[int, tuple[np.ndarray, list[tuple[int, int]]]] = {}
     for k, per_network in enumerate(matrices):
         for v, matrix in enumerate(per_network):

@@ -178,6 +178,18 @@ def _tabulated(function, keys: np.ndarray) -> np.ndarray:
     return function(np.arange(low, high + 1))[keys - low]
 
 
+def _squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``|a_i − b_j|²`` of every pair of points (``len(a) × len(b)``), summed x² + y² as
+    ``np.einsum`` and ``np.linalg.norm`` sum it, each coordinate's differences in place: a 3-D
+    difference and a reduction over it cost five times as much."""
+    squared = a[:, None, 0] - b[None, :, 0]
+    squared *= squared
+    down = a[:, None, 1] - b[None, :, 1]
+    down *= down
+    squared += down
+    return squared
+
+
 def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> FrameEvidence:
     """Count motion pixels in every upper-arm and lower-arm rectangle of the frame's candidates and
     map them through Eq. (5), adding the foreground's band contrast when the frame has one; score
@@ -198,7 +210,7 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         hands = observation.hands.get(f"wrist_{side}", np.zeros(len(wrists), dtype=bool))
         log_hand[side] = params.wrist_skin * hands.astype(np.float64)
     # Both sides' lower arms are one set of rectangles when the sides share their candidates (a
-    # uniform grid): counted, and mapped through Eq. (5), once.
+    # uniform grid over the whole frame): counted, and mapped through Eq. (5), once.
     shared_lower = all(
         np.array_equal(observation.candidates[f"{joint}_l"], observation.candidates[f"{joint}_r"])
         for joint in ("elbow", "wrist")
@@ -219,9 +231,7 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         log_limb["lower", "r"] = log_limb["lower", "l"]
     log_upper = {side: log_limb["upper", side][0] for side in SIDES}
     log_lower = {side: log_limb["lower", side] for side in SIDES}
-    left, right = observation.candidates["wrist_l"], observation.candidates["wrist_r"]
-    across, down = left[:, None, 0] - right[None, :, 0], left[:, None, 1] - right[None, :, 1]
-    gap = np.sqrt(across * across + down * down)  # np.linalg.norm's sum, without its 3-D copy
+    gap = np.sqrt(_squared_distances(observation.candidates["wrist_l"], observation.candidates["wrist_r"]))
     log_wrist_pair = np.where(gap < HAND_SPAN * unit, -params.wrist_separation, 0.0)
     return FrameEvidence(observation, params, log_upper, log_lower, log_hand, log_wrist_pair)
 
@@ -266,20 +276,15 @@ def temporal_links(
     pairs: list[tuple[np.ndarray, np.ndarray]] = []
     for name in STATE_JOINTS:
         pair = before.observation.candidates[name], after.observation.candidates[name]
-        # Joints with the same candidates (a uniform grid: all four) share one table.
+        # Joints with the same candidates (a uniform grid over the whole frame: all four) share
+        # one table.
         same = next((k for k, (a, b) in enumerate(pairs)
                      if np.array_equal(a, pair[0]) and np.array_equal(b, pair[1])), None)
         pairs.append(pair)
         if same is not None:
             links.append(links[same])
             continue
-        # |s^t − s^{t+1}|² summed as np.einsum sums it (x² + y²), each coordinate's differences
-        # in place: a 3-D difference and einsum over it cost five times as much.
-        squared = pair[0][:, None, 0] - pair[1][None, :, 0]
-        squared *= squared
-        down = pair[0][:, None, 1] - pair[1][None, :, 1]
-        down *= down
-        squared += down
+        squared = _squared_distances(*pair)
         links.append(np.divide(np.negative(squared, out=squared), 2.0 * sigma**2, out=squared))
     before.links[key] = links
     return links
