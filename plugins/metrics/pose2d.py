@@ -129,13 +129,18 @@ def pck_curve(errors: np.ndarray, thresholds: np.ndarray = CURVE_THRESHOLDS) -> 
     return np.array([(known <= t).mean() for t in thresholds])
 
 
-def frame_error_curve(
-    row_frames: np.ndarray, errors: np.ndarray, frames: np.ndarray,
-    thresholds: np.ndarray = CURVE_THRESHOLDS,
-) -> np.ndarray:
-    """The frame error rate as a function of the threshold (one value per threshold)."""
-    return np.array([frame_error_rate(frame_maximum(row_frames, wrong_rows(errors, t), frames))
-                     for t in thresholds])
+def frame_error_curve(worst: np.ndarray, thresholds: np.ndarray = CURVE_THRESHOLDS) -> np.ndarray:
+    """The frame error rate as a function of the threshold (one value per threshold), from each
+    frame's worst evaluated joint (NaN: none evaluable): a frame is wrong at a threshold when
+    that joint is farther off, as :func:`wrong_rows` counts it.
+
+    >>> frame_error_curve(np.array([0.2, np.inf, np.nan, 0.7]), np.array([0.5, 1.0])).tolist()
+    [0.6666666666666666, 0.3333333333333333]
+    """
+    known = worst[~np.isnan(worst)]
+    if known.size == 0:
+        return np.full(len(thresholds), np.nan)
+    return np.array([(known > t).mean() for t in thresholds])
 
 
 def match_people(predicted: Sequence[np.ndarray], truth: Sequence[np.ndarray]) -> list[int | None]:
@@ -263,11 +268,11 @@ class Pose2DAccuracy(Metric):
         wrong = wrong_rows(eval_errors, self.threshold)
         per_joint = pck(errors, self.threshold)
         known = eval_errors[~np.isnan(eval_errors)]
+        # Each frame's worst evaluated joint (fmax skips the NaN of joints not evaluable).
+        worst = frame_maximum(row_frames, np.fmax.reduce(eval_errors, axis=1), frames)
         summary = {
             "frame_error_rate": frame_error_rate(frame_maximum(row_frames, wrong, frames)),
-            "gross_frame_error_rate": frame_error_rate(
-                frame_maximum(row_frames, wrong_rows(eval_errors, GROSS_THRESHOLD), frames)
-            ),
+            "gross_frame_error_rate": float(frame_error_curve(worst, np.array([GROSS_THRESHOLD]))[0]),
             "pck": float((known <= self.threshold).mean()) if known.size else float("nan"),
             **{f"pck.{JOINTS[j]}": float(per_joint[j]) for j in listed},
             "frames": float(len(frames)),
@@ -292,7 +297,7 @@ class Pose2DAccuracy(Metric):
                     CURVE_THRESHOLDS, pck_curve(eval_errors), "threshold (× upper-arm length)", "PCK"
                 ),
                 "frame_error_threshold": Curve(
-                    CURVE_THRESHOLDS, frame_error_curve(row_frames, eval_errors, frames),
+                    CURVE_THRESHOLDS, frame_error_curve(worst),
                     "threshold (× upper-arm length)", "frame error rate",
                 ),
             },
