@@ -587,8 +587,14 @@ def limb_band_contrast(
 
 def band_contrast(inside: np.ndarray, with_flanks: np.ndarray) -> np.ndarray:
     """:func:`limb_band_contrast` from the counts in the limb's rectangle and in the one three
-    times as wide."""
-    return inside - (with_flanks - inside) / 2.0
+    times as wide: ``inside − (with_flanks − inside) / 2``."""
+    return twice_band_contrast(inside, with_flanks) / 2.0
+
+
+def twice_band_contrast(inside: np.ndarray, with_flanks: np.ndarray) -> np.ndarray:
+    """Twice :func:`band_contrast`, ``3 · inside − with_flanks``: an integer for integer counts
+    (the contrast is a half-integer, exactly this over 2), so a caller can tabulate by it."""
+    return 3 * inside - with_flanks
 
 
 def limb_pixel_counts_brute_force(

@@ -37,6 +37,7 @@ from plugins.inference.limb_evidence import (
     MotionPixelSums,
     limb_counts,
     log_limb_likelihood,
+    twice_band_contrast,
 )
 from plugins.inference.priors import ArmPriors, PersonFrame, PriorGrid
 
@@ -221,11 +222,9 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
     for key, counts in zip(limbs, limb_counts(layers, list(limbs.values())), strict=True):
         log_limb[key] = _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts[0])
         if with_foreground:
-            # The band contrast is a half-integer, band_contrast(inside, with_flanks) exactly
-            # (3 · inside − with_flanks) / 2: tabulated by that numerator.
             log_limb[key] = log_limb[key] + _tabulated(
                 lambda twice: _foreground_log_likelihood(twice / 2.0, unit, params),
-                3 * counts[1] - counts[2],
+                twice_band_contrast(counts[1], counts[2]),
             )
     if shared_lower:
         log_limb["lower", "r"] = log_limb["lower", "l"]
