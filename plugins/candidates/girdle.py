@@ -4,7 +4,12 @@
 upright upper body whose shoulders hang below the face, spread in proportion to its size. The
 proportions depend on what the box encloses: a Haar face box covers brows to mouth, a skin-head
 box the whole head. They were measured on MoveNet keypoints of the real clip ``pose_1`` (face boxes)
-and on the renderer's truth (head boxes), in units of the box.
+and on the renderer's truth (head boxes), in units of the box. The head box's drop is the median
+over the training renders' upright frames facing the camera (12 clips × 3 views, upper-body
+framing; true shoulders below the head, at least half as wide as the assumed girdle): 0.654, where
+0.8 (measured on a walk) put the girdle an eighth of an upper arm too low on most other motions. Its
+half width stays 0.75: the same frames' median is 0.93, but the narrower girdle misses fewer of all
+training frames' true shoulders by more than half an upper arm.
 
 The assumption is only a prior: a dancer leans, bends toward the camera and turns, and then the
 upright girdle misses the shoulders by an upper arm or more. :func:`girdle_hypotheses` samples the
@@ -26,7 +31,7 @@ GIRDLE_PROPORTIONS = {
     # box kind: (shoulder drop below the box centre / box height,
     #            half shoulder width / box width, upper-arm length / box height)
     "face": (1.2, 1.15, 1.25),
-    "head": (0.8, 0.75, 1.2),
+    "head": (0.654, 0.75, 1.2),
 }
 
 VIEW_SPREAD = {"front": 1.0, "left": float(np.cos(np.radians(45))), "right": float(np.cos(np.radians(45)))}
