@@ -5,11 +5,11 @@ upright upper body whose shoulders hang below the face, spread in proportion to 
 proportions depend on what the box encloses: a Haar face box covers brows to mouth, a skin-head
 box the whole head. They were measured on MoveNet keypoints of the real clip ``pose_1`` (face boxes)
 and on the renderer's truth (head boxes), in units of the box. The head box's drop is the median
-over the training renders' upright frames facing the camera (12 clips × 3 views, upper-body
-framing; true shoulders below the head, at least half as wide as the assumed girdle): 0.654, where
-0.8 (measured on a walk) put the girdle an eighth of an upper arm too low on most other motions. Its
-half width stays 0.75: the same frames' median is 0.93, but the narrower girdle misses fewer of all
-training frames' true shoulders by more than half an upper arm.
+over the front training renders' upright frames facing the camera (12 clips, upper-body framing;
+true shoulders well below the box and apart): 0.654, where 0.8 (measured on a walk) put the
+girdle an eighth of an upper arm too low on most other motions. Its half width stays 0.75: the
+same frames' median is 0.93, but the narrower girdle misses fewer of all training frames' true
+shoulders by more than half an upper arm (``notes/paper000_inference.md``, session 6).
 
 The assumption is only a prior: a dancer leans, bends toward the camera and turns, and then the
 upright girdle misses the shoulders by an upper arm or more. :func:`girdle_hypotheses` samples the
