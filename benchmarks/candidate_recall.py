@@ -40,7 +40,8 @@ ARMS = ("elbow_l", "elbow_r", "wrist_l", "wrist_r")
 SHOULDERS = ("shoulder_l", "shoulder_r")
 
 
-def clip_directory(root: Path, clips_dir: Path | None, clip: str, view: str, frames: int, size: tuple[int, int]) -> Path:
+def clip_directory(root: Path, clips_dir: Path | None, clip: str, view: str, frames: int, size: tuple[int, int],
+                   framing: str = "full") -> Path:
     """A rendered ``clip`` seen from ``view``: the cached one in ``clips_dir``, else rendered now."""
     if clips_dir is not None and (clips_dir / f"{clip}_{view}" / "truth.mcap").is_file():
         return clips_dir / f"{clip}_{view}"
@@ -49,7 +50,7 @@ def clip_directory(root: Path, clips_dir: Path | None, clip: str, view: str, fra
     workbench = Path(sys.executable).with_name("workbench")
     subprocess.run(
         [str(workbench), "dataset", "render", "--clip", clip, "--view", view, "--frames", str(frames),
-         "--size", "x".join(map(str, size)), "--out", str(out)],
+         "--size", "x".join(map(str, size)), "--framing", framing, "--out", str(out)],
         check=True, capture_output=True,
     )
     return out

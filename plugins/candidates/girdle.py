@@ -9,7 +9,8 @@ over the front training renders' upright frames facing the camera (12 clips, upp
 true shoulders well below the box and apart): 0.654, where 0.8 (measured on a walk) put the
 girdle an eighth of an upper arm too low on most other motions. Its half width stays 0.75: the
 same frames' median is 0.93, but the narrower girdle misses fewer of all training frames' true
-shoulders by more than half an upper arm (``notes/paper000_inference.md``, session 6).
+shoulders by more than half an upper arm (``benchmarks/girdle_proportions.py``;
+``notes/paper000_inference.md``, session 6).
 
 The assumption is only a prior: a dancer leans, bends toward the camera and turns, and then the
 upright girdle misses the shoulders by an upper arm or more. :func:`girdle_hypotheses` samples the
