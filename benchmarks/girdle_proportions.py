@@ -32,6 +32,9 @@ from plugins.inference.priors import TRAINING_CLIPS
 from plugins.messages import Frame
 from workbench import Context
 
+PROPORTIONS = ("drop", "half_width", "upper_arm")
+"""The three of :data:`~plugins.candidates.girdle.GIRDLE_PROPORTIONS`, in its order."""
+
 UPRIGHT_DROP = 0.2
 FACING_HALF_WIDTH = {"front": 0.5, "left": 0.25, "right": 0.25}
 
@@ -62,10 +65,11 @@ def main() -> None:
     parser.add_argument("--views", nargs="+", default=["front", "left", "right"])
     parser.add_argument("--frames", type=int, default=90)
     parser.add_argument("--framing", choices=("full", "upper"), default="upper")
-    parser.add_argument("--clips-dir", type=Path, help="reuse <clip>_<view>/ renders found here")
+    parser.add_argument("--clips-dir", type=Path,
+                        help="reuse <clip>_<view>/ renders found here (rendered with the --framing asked for)")
     args = parser.parse_args()
     report: dict[str, object] = {"benchmark": "girdle_proportions", "clips": args.clips,
-                                 "in_use": {kind: dict(zip(("drop", "half_width", "upper_arm"), values, strict=True))
+                                 "in_use": {kind: dict(zip(PROPORTIONS, values, strict=True))
                                             for kind, values in GIRDLE_PROPORTIONS.items()}}
     with tempfile.TemporaryDirectory() as scratch:
         for view in args.views:
@@ -82,7 +86,7 @@ def main() -> None:
                 per_kind[kind] = {
                     "frames": len(rows), "upright_frames": len(upright),
                     **{name: round(float(np.median(upright[:, k])), 3) if len(upright) else None
-                       for k, name in enumerate(("drop", "half_width", "upper_arm"))},
+                       for k, name in enumerate(PROPORTIONS)},
                 }
             report[view] = per_kind
     print(json.dumps(report, indent=2))
