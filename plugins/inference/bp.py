@@ -16,6 +16,7 @@ References
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
@@ -35,7 +36,8 @@ class ScaledTable:
     the same of ``Aᵀ``. Every row peaks at 1, so no row underflows whatever the table's range, and
     ``Σ_i exp(v_i + A_ij) = Σ_i exp(v_i + r_i) forward_ij`` needs no exp of the table per message.
     Made once per table (:func:`scaled_table`); a caller whose tables recur in many networks (a
-    frame in every window it sits in) passes them to :class:`PairwiseMarkovNetwork`.
+    frame in every window it sits in) passes them to :class:`PairwiseMarkovNetwork`, and loopy
+    runs pad them to a window's width once, not once per window (:meth:`padded_tables`).
 
     Loopy sum-product multiplies in the tables' dtype: ``float32`` tables (``dtype=np.float32``)
     halve the memory the products stream and run about four times faster, at a relative rounding
@@ -54,6 +56,35 @@ class ScaledTable:
     forward_shift: np.ndarray
     backward: np.ndarray
     backward_shift: np.ndarray
+    # Per width, the tables and shifts as a loopy run lays them out (:meth:`padded_tables`).
+    _padded: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
+
+    def padded_tables(self, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """``forward`` and ``backward``, each in the corner of a ``width × width`` block of 0s (a
+        padded state receives nothing), as a loopy run stacks them; made once per width, for a
+        frame's tables sit in every window that holds the frame."""
+        key = ("tables", width)
+        if key not in self._padded:
+            self._padded[key] = (_in_corner(self.forward, width), _in_corner(self.backward, width))
+        return self._padded[key]
+
+    def padded_shifts(self, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """``forward_shift`` and ``backward_shift`` padded with 0 to ``width`` (:meth:`padded_tables`)."""
+        key = ("shifts", width)
+        if key not in self._padded:
+            self._padded[key] = (_in_corner(self.forward_shift, width),
+                                 _in_corner(self.backward_shift, width))
+        return self._padded[key]
+
+
+def _in_corner(array: np.ndarray, width: int) -> np.ndarray:
+    """``array`` in the corner of a block of 0s ``width`` long on each of its axes, read-only (it
+    is kept and shared)."""
+    block = np.zeros((width,) * array.ndim, array.dtype)
+    block[tuple(slice(0, k) for k in array.shape)] = array
+    block.flags.writeable = False
+    return block
 
 
 def _product_cut(dtype: np.dtype | type) -> float:
@@ -723,23 +754,29 @@ def _sweep_batches(network: PairwiseMarkovNetwork, directed: Sequence[tuple[int,
 class _Plan:
     """The message layout of a graph and schedule, independent of its state sets and tables.
 
-    Directed edge ``e < E`` is ``edges[e]``, ``e ≥ E`` its reverse. Message row ``2E`` is a pad
-    (log 1 everywhere) so that index arrays can be rectangular: ``into[i]`` lists the messages into
-    node ``i``, and per batch ``others[b][k]`` those into the source of the batch's ``k``-th edge
-    except the one from its destination (Eq. 13's ``Π_{k∈N(i)\\j}``). The rows after the pad hold
-    each update's source evidence, one per edge of every batch in sweep order (``order``), so
-    that ``gathers[b][:, k]`` — that row, then ``others[b][k]`` — is all an update sums, in one
-    gather.
+    Directed edge ``e < E`` is ``edges[e]``, ``e ≥ E`` its reverse. The schedule updates them in
+    ``order``, batch by batch (``sequential``: every edge twice an iteration), and update ``p``
+    writes message row ``p``: a batch writes one contiguous block of rows, in place. A read of
+    edge ``e`` takes the row of its latest update by then — fixed by the schedule, so found here
+    once. Row ``L = len(order)`` is a pad (log 1 everywhere) so that index arrays can be
+    rectangular; row ``L + 1 + p`` holds update ``p``'s source evidence, so that ``reads[b][:, k]``
+    — that row, then the messages into the source of the batch's ``k``-th update except the one
+    from its destination (Eq. 13's ``Π_{k∈N(i)\\j}``) — is all an update sums, in one gather.
+    Each half of the sweep updates every edge once, so the last ``2E`` rows before the pad
+    (``final_edges``) hold every message as an iteration leaves it; ``into[i]`` lists those into
+    node ``i`` and ``keys`` maps a directed edge ``(src, dst)`` to its row among them.
     """
 
     src: np.ndarray
     dst: np.ndarray
     batches: tuple[np.ndarray, ...]
-    others: tuple[np.ndarray, ...]
-    into: np.ndarray
+    bounds: tuple[int, ...]  # batch b writes rows bounds[b]:bounds[b + 1]
     order: np.ndarray
-    gathers: tuple[np.ndarray, ...]
-    keys: Mapping[tuple[int, int], int]  # directed edge (src, dst) → its message row
+    reads: tuple[np.ndarray, ...]
+    previous: tuple[np.ndarray, ...]  # per batch, its edges' rows before it updates them
+    into: np.ndarray
+    final_edges: np.ndarray
+    keys: Mapping[tuple[int, int], int]
 
 
 def _make_plan(network: PairwiseMarkovNetwork, schedule: Schedule) -> _Plan:
@@ -752,23 +789,35 @@ def _make_plan(network: PairwiseMarkovNetwork, schedule: Schedule) -> _Plan:
     for e, d in enumerate(dst.tolist()):
         into_lists[d].append(e)
     degree = max((len(x) for x in into_lists), default=0)
+    batches = [np.arange(count)] if schedule == "flooding" else _sweep_batches(network, directed)
+    order = np.concatenate(batches) if batches else np.zeros(0, dtype=np.int64)
+    pad = len(order)
 
     def padded(rows: list[list[int]], width: int) -> np.ndarray:
-        table = np.full((len(rows), max(width, 1)), count, dtype=np.int64)
+        table = np.full((len(rows), max(width, 1)), pad, dtype=np.int64)
         for r, row in enumerate(rows):
             table[r, : len(row)] = row
         return table
 
-    others = padded([[k for k in into_lists[s] if k != reverse[e]] for e, s in enumerate(src.tolist())],
-                    degree - 1)
-    batches = [np.arange(count)] if schedule == "flooding" else _sweep_batches(network, directed)
-    order = np.concatenate(batches) if batches else np.zeros(0, dtype=np.int64)
-    sources = iter(range(count + 1, count + 1 + len(order)))
-    # Transposed (row, then others, by edge): the sum runs over whole contiguous slices.
-    gathers = [np.vstack([[next(sources) for _ in b], others[b].T]) for b in batches]
-    return _Plan(src, dst, tuple(batches), tuple(others[b] for b in batches),
-                 padded(into_lists, degree), order, tuple(gathers),
-                 {key: e for e, key in enumerate(directed)})
+    # Before the first batch an edge's latest row is its last update's: the iteration before's
+    # (at the start, every row is log 1).
+    latest = [0] * count
+    for p, e in enumerate(order.tolist()):
+        latest[e] = p
+    bounds, reads, previous = [0], [], []
+    for batch in batches:
+        edges = batch.tolist()
+        others = padded([[latest[k] for k in into_lists[src[e]] if k != reverse[e]] for e in edges],
+                        degree - 1)
+        # Transposed (row, then others, by edge): the sum runs over whole contiguous slices.
+        reads.append(np.vstack([pad + 1 + bounds[-1] + np.arange(len(edges)), others.T]))
+        previous.append(np.array([latest[e] for e in edges], dtype=np.int64))
+        for k, e in enumerate(edges):
+            latest[e] = bounds[-1] + k
+        bounds.append(bounds[-1] + len(edges))
+    return _Plan(src, dst, tuple(batches), tuple(bounds), order, tuple(reads), tuple(previous),
+                 padded([[latest[e] for e in row] for row in into_lists], degree),
+                 order[pad - count:], {key: latest[e] for e, key in enumerate(directed)})
 
 
 _PLANS: dict[tuple[int, tuple[tuple[int, int], ...], str], _Plan] = {}
@@ -812,23 +861,51 @@ def _log_stack(
     return stack
 
 
-def _scaled_tables(
-    networks: Sequence[PairwiseMarkovNetwork],
-) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Sum-product's tables: every network's directed edges' scaled tables and their row shifts
-    (:class:`ScaledTable`; edge ``e < E`` forward, ``e ≥ E`` backward), at their own sizes,
-    network after network; the network's own when it carries them."""
-    tables, shifts = [], []
-    for network in networks:
-        scaled = network.scaled_pairwise or [scaled_table(t) for t in network.log_pairwise]
-        tables += [s.forward for s in scaled] + [s.backward for s in scaled]
-        shifts += [s.forward_shift for s in scaled] + [s.backward_shift for s in scaled]
-    return tables, shifts
+def _directed(per_edge: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+    """Per-edge (forward, backward) pairs as one list by directed edge (:class:`_Plan`): every
+    edge's forward, then every edge's backward."""
+    return [forward for forward, _ in per_edge] + [backward for _, backward in per_edge]
+
+
+def _product_stack(
+    scaled: Sequence[Sequence[ScaledTable]], width: int, order: np.ndarray, dtype: np.dtype
+) -> np.ndarray:
+    """Sum-product's tables for the stacked path, each update's of every network in update order,
+    ``V × len(order) × width × width`` in ``dtype`` (rows: source states, padded with 0 so that a
+    padded state receives nothing): each batch's tables are a contiguous slice. Laid out by one
+    copy from the tables' own padded blocks (:meth:`ScaledTable.padded_tables`)."""
+    positions = order.tolist()
+    blocks = []
+    for per_network in scaled:
+        tables = _directed([s.padded_tables(width) for s in per_network])
+        blocks += [tables[e] for e in positions]
+    return np.concatenate(blocks, dtype=dtype).reshape(len(scaled), len(positions), width, width)
+
+
+def _views_of(active: Sequence[int]) -> slice | np.ndarray:
+    """An index of the networks ``active`` (ascending) that is a slice when it can be, so that
+    their part of a table stack is a view rather than a copy: with three views, always."""
+    step = active[1] - active[0] if len(active) > 1 else 1
+    if all(b - a == step for a, b in zip(active, active[1:], strict=False)):
+        return slice(active[0], active[-1] + 1, step)
+    return np.array(active)
 
 
 _STACK_LIMIT = 128
 """Above this many states per node, tables are not stacked per batch (copying the padded stack
 costs more than the per-edge matrix-vector products it saves)."""
+
+
+def _damp(new: np.ndarray, old: np.ndarray, live: np.ndarray, damping: float) -> None:
+    """``new`` mixed in place with ``damping`` of ``old`` as probabilities, both normalised over
+    the real states (``live``) to a peak of 1."""
+    keep_old, keep_new = np.log(damping), np.log1p(-damping)
+    old = np.where(live, old, -np.inf)
+    fresh = np.where(live, new, -np.inf)
+    mixed = np.logaddexp(keep_new + fresh - fresh.max(axis=2, keepdims=True),
+                         keep_old + old - old.max(axis=2, keepdims=True))
+    mixed[:, ~live] = 0.0
+    new[...] = mixed
 
 
 def _batched(
@@ -847,176 +924,174 @@ def _batched(
     levels (:func:`_sweep_batches`), each level reading the messages the levels before it wrote.
     The graph's layout (:class:`_Plan`) is cached per shape, and everything per batch that does
     not change between iterations is laid out once: the stacked tables, and the source's
-    evidence as rows after the messages, so that one gather and one sum give an update's input.
-    A network leaves the batch once it has converged, so each stops where a separate run would.
+    evidence as rows after the messages, so that one gather and one sum give an update's input,
+    and each update writes its messages' logs in place. A network leaves the batch once it has
+    converged, so each stops where a separate run would; the recorded nodes' incoming messages
+    are kept per iteration and their beliefs normalised at the end, all at once.
 
     States are padded to the largest ``K``: a padded state has evidence ``-inf`` (so it sends
     nothing) and its table rows and columns are 0, so it receives nothing either. Messages are
     kept up to a constant factor only — BP's ``α`` does not change beliefs — as
     ``log Σ_i exp(v_i − max v) P_ij``, whose largest entry lies in ``[0, log K]`` because the top
     source state's scaled row peaks at 1: bounded without a per-message normalisation. An
-    iteration is then about ten array operations per batch (Eq. 13 for a whole batch of
-    ``(i, j)`` of every network at once; Eq. 14 at the end). Above :data:`_STACK_LIMIT` states
+    iteration is then ten array operations per batch (Eq. 13 for a whole batch of ``(i, j)`` of
+    every network at once; Eq. 14 at the end). Every table is a ``K × K`` block whatever its
+    own size: the products' rounding depends on their sizes, and a stack per batch of its own
+    sizes would change the beliefs by ~1e-7. Above :data:`_STACK_LIMIT` states
     (uniform candidates) the products run per table on unpadded tables, one product for all the
     messages of a batch that share a table, the rest of a batch still at once; the products'
     buffers and views are laid out once per set of networks still iterating
     (:func:`_batch_products`): the products are bound by streaming the tables from memory, so
     what an iteration can save is the indexing around them. Sum-product's tables are the
-    networks' :class:`ScaledTable` s (made here for a network that does not carry them), laid
-    out in update order.
+    networks' :class:`ScaledTable` s (made here for a network that does not carry them).
     """
     first = networks[0]
     for other in networks[1:]:
         if other.edges != first.edges or other.sizes != first.sizes:
             raise ValueError("networks solved together need the same edges and state-set sizes")
     plan = _plan_of(first, schedule)
-    sizes = np.array(first.sizes)
-    n, width, count, views = first.n_nodes, int(sizes.max()), len(plan.src), len(networks)
-    real = np.arange(width)[None, :] < sizes[:, None]  # n × K: which padded slots are states
+    sizes = first.sizes
+    n, width, count, views = first.n_nodes, max(sizes), len(plan.src), len(networks)
+    updates = len(plan.order)
+    real = np.arange(width)[None, :] < np.array(sizes)[:, None]  # n × K: which padded slots are states
     unary = np.full((views, n, width), -np.inf)
     unary[:, real] = np.concatenate([u for network in networks for u in network.log_unary]
                                     ).reshape(views, -1)
-    order = plan.order
-    # Rows: the messages, the pad (log 1), then each update's source evidence (:class:`_Plan`).
-    messages = np.zeros((views, count + 1 + len(order), width))
+    # Rows (:class:`_Plan`): each update's messages, the pad (log 1), each update's evidence.
+    messages = np.zeros((views, 2 * updates + 1, width))
     recorded = np.array(record, dtype=np.int64)
-
-    def beliefs_of(log_unary: np.ndarray, log_messages: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        incoming = np.add.reduce(np.take(log_messages, plan.into[nodes].T, axis=1), axis=1)
-        return _normalise_rows(log_unary[:, nodes] + incoming)
-
-    # Per network: beliefs of the recorded nodes before the first iteration and after each one.
-    history: list[list[np.ndarray]] = [[] for _ in range(views)]
+    recorded_into = plan.into[recorded].T
+    # Per network the messages into the recorded nodes before the first iteration and after each.
+    snapshots: list[list[np.ndarray]] = [[] for _ in range(views)]
     if len(recorded):
-        history = [[b] for b in beliefs_of(unary, messages, recorded)]
-    iterations, residual = np.zeros(views, dtype=np.int64), np.zeros(views)
+        snapshots = [[s] for s in np.take(messages, recorded_into, axis=1)]
+    iterations, residual = [0] * views, [0.0] * views
     if count:
-        bounds = np.cumsum([0, *(len(b) for b in plan.batches)]).tolist()
         per_edge = mode == "sum" and width > _STACK_LIMIT
-        spans = list(zip(bounds, bounds[1:], strict=False))
-        # Per directed edge its source's evidence, shifted for sum-product by the table's row
-        # maxima, through flat indices (a boolean mask over two axes costs twice as much).
-        evidence = np.take(unary, plan.src, axis=1).reshape(views, -1)
-        # Laid out in update order, each batch's tables are a contiguous slice.
+        spans = list(zip(plan.bounds, plan.bounds[1:], strict=False))
+        # Per directed edge its source's evidence, shifted for sum-product by the table's row maxima.
+        evidence = np.take(unary, plan.src, axis=1)
         if mode == "max":
-            stacked = _log_stack(networks, width, order)
+            stack = _log_stack(networks, width, plan.order)
             dtype = np.dtype(np.float64)
         else:
-            scaled, shifts = _scaled_tables(networks)  # per network and directed edge
-            evidence[:, np.flatnonzero(real[plan.src])] += np.concatenate(shifts).reshape(views, -1)
-            dtype = np.result_type(*{t.dtype for t in scaled})
+            scaled = [network.scaled_pairwise or [scaled_table(t) for t in network.log_pairwise]
+                      for network in networks]
+            shifts = [_directed([s.padded_shifts(width) for s in per_network]) for per_network in scaled]
+            evidence += np.concatenate([s for per_network in shifts for s in per_network]
+                                       ).reshape(views, count, width)
+            dtype = np.result_type(*{s.forward.dtype for per_network in scaled for s in per_network})
+            if per_edge:
+                directed = [_directed([(s.forward, s.backward) for s in per_network])
+                            for per_network in scaled]
+                uses = [_table_uses([[tables[e] for tables in directed]
+                                     for e in plan.order[lo:hi].tolist()]) for lo, hi in spans]
+            else:
+                stack = _product_stack(scaled, width, plan.order, dtype)
+
+        def tables_of(active: list[int]) -> list:
+            if per_edge:
+                return [_batch_products(u, active, hi - lo, width, dtype)
+                        for u, (lo, hi) in zip(uses, spans, strict=True)]
+            chosen = _views_of(active)
+            return [stack[chosen, lo:hi] for lo, hi in spans]
+
+        messages[:, updates + 1:] = np.take(evidence, plan.order, axis=1)
         tiny, cut = np.finfo(dtype).tiny, _product_cut(dtype)  # the products' floors (ScaledTable)
         single = cut > -np.inf
-        if per_edge:
-            uses = [_table_uses([scaled[e::count] for e in order[lo:hi].tolist()])
-                    for lo, hi in spans]
-            tables = [_batch_products(u, range(views), hi - lo, width, dtype)
-                      for u, (lo, hi) in zip(uses, spans, strict=True)]
-        else:
-            if mode == "sum":
-                # Each directed edge's tables once (the sweep updates it twice), a table the
-                # views share (a temporal link) in one copy for all of them; then in order.
-                stacked = np.zeros((views, count, width, width), dtype=dtype)
-                for e in range(count):
-                    per_view = scaled[e::count]
-                    rows, columns = per_view[0].shape
-                    if all(t is per_view[0] for t in per_view):
-                        stacked[:, e, :rows, :columns] = per_view[0]
-                        continue
-                    for v, table in enumerate(per_view):
-                        stacked[v, e, :rows, :columns] = table
-                stacked = stacked[:, order]
-            tables = [stacked[:, lo:hi] for lo, hi in spans]
-        messages[:, count + 1:] = evidence.reshape(views, count, width)[:, order]
-        dst_real = real[plan.dst]
-        steps = [(b, gather, table, dst_real[b])
-                 for b, gather, table in zip(plan.batches, plan.gathers, tables, strict=True)]
         floor = np.log(_TINY)
-        keep_old, keep_new = np.log(damping) if damping else -np.inf, np.log1p(-damping)
-        residual = np.full(views, np.inf)
+        final = slice(updates - count, updates)
+        final_real = real[plan.dst[plan.final_edges]]
+        # Per batch: its gather, its edges' rows before it updates them and (for damping) which
+        # slots of its destinations are states.
+        steps = [(read, previous, real[plan.dst[batch]] if damping else None)
+                 for read, previous, batch in zip(plan.reads, plan.previous, plan.batches, strict=True)]
+        residual = [np.inf] * views
 
         def probabilities(log_messages: np.ndarray) -> np.ndarray:
             # A padded entry is finite (a floored product, or 0), so zeroing it after the exp
             # equals skipping it, at half the cost of a masked exp.
             p = np.exp(log_messages)
-            p *= dst_real
+            p *= final_real
             p /= np.add.reduce(p, axis=2, keepdims=True)
             return p
 
         # The networks still iterating: a network that converged leaves the batch, so each stops
         # where a separate run would, and the rest iterate on smaller arrays.
-        active, working, active_unary = np.arange(views), messages, unary
-        start = probabilities(working[:, :count])  # then each iteration's end is the next's start
-        while iterations[active[0]] < max_iterations:
-            for batch, gather, table, live in steps:
+        active, working = list(range(views)), messages
+        tables, outputs = tables_of(active), [working[:, lo:hi] for lo, hi in spans]
+        # Every message starts at 1: uniform over its real states (then each iteration's end is
+        # the next's start).
+        start = np.repeat((final_real / np.add.reduce(final_real, axis=1, keepdims=True))[None],
+                          views, axis=0)
+        for _ in range(max_iterations):
+            for (read, previous, live), table, new in zip(steps, tables, outputs, strict=True):
                 # The source's evidence and its other incoming messages, summed in that order.
-                inputs = np.add.reduce(np.take(working, gather, axis=1), axis=1)
+                inputs = np.add.reduce(np.take(working, read, axis=1), axis=1)
                 # A node with no state: NaN, caught below.
                 inputs -= np.maximum.reduce(inputs, axis=2, keepdims=True)
-                if mode == "sum":
+                if damping:
+                    old = np.take(working, previous, axis=1)  # before the update overwrites it
+                if mode == "max":
+                    np.maximum((table + inputs[..., None]).max(axis=2), floor, out=new)
+                else:
                     weights = np.exp(inputs, out=table.weights if per_edge else None, dtype=dtype)
                     if single:
                         weights *= inputs >= cut  # keeps a NaN
-                if per_edge:
-                    table.multiply()
-                    new = np.log(np.maximum(table.summed, tiny, out=table.logs), out=table.logs)
-                elif mode == "sum":
-                    summed = np.matmul(weights[:, :, None, :], table)[:, :, 0, :]
-                    new = np.log(np.maximum(summed, tiny, out=summed), out=summed)
-                else:
-                    new = np.maximum((table + inputs[..., None]).max(axis=2), floor)
+                    if per_edge:
+                        table.multiply()
+                        summed, floored = table.summed, table.floored
+                    else:
+                        summed = floored = np.matmul(weights[:, :, None, :], table)[:, :, 0, :]
+                    # In the tables' precision, then widened as it is written.
+                    np.log(np.maximum(summed, tiny, out=floored), out=new)
                 if damping:
-                    # Mixed as probabilities, both normalised over the real states to a peak of 1.
-                    old = np.where(live, working[:, batch], -np.inf)
-                    new = np.where(live, new, -np.inf)
-                    new = np.logaddexp(keep_new + new - new.max(axis=2, keepdims=True),
-                                       keep_old + old - old.max(axis=2, keepdims=True))
-                    new[:, ~live] = 0.0
-                working[:, batch] = new
-            end = probabilities(working[:, :count])
+                    _damp(new, old, live, damping)
+            end = probabilities(working[:, final])
             change = np.abs(np.subtract(end, start, out=start), out=start)
-            now = np.maximum.reduce(change.reshape(len(active), -1), axis=1)
+            now = np.maximum.reduce(change.reshape(len(active), -1), axis=1).tolist()
             start = end
-            if not np.all(np.isfinite(now)):
+            if not all(map(math.isfinite, now)):
                 raise ValueError("a node has no state with non-zero probability")
-            residual[active] = now
-            iterations[active] += 1
+            for v, value in zip(active, now, strict=True):
+                residual[v] = value
+                iterations[v] += 1
             if len(recorded):
-                for v, beliefs in zip(active.tolist(), beliefs_of(active_unary, working, recorded),
-                                      strict=True):
-                    history[v].append(beliefs)
-            going = now >= tolerance
-            if not going.any():
+                for v, taken in zip(active, np.take(working, recorded_into, axis=1), strict=True):
+                    snapshots[v].append(taken)
+            going = [value >= tolerance for value in now]
+            if not any(going):
                 break  # all done: their messages are kept below
-            if not going.all():
+            if not all(going):
                 # Only the messages (not the evidence rows) of the networks leaving are kept.
-                messages[active[~going], :count] = working[~going, :count]
-                active, working, active_unary = active[going], working[going], active_unary[going]
-                start = start[going]
-                if per_edge:
-                    tables = [_batch_products(u, active.tolist(), hi - lo, width, dtype)
-                              for u, (lo, hi) in zip(uses, spans, strict=True)]
-                else:  # one copy of the stack, not one per batch
-                    stacked = stacked[going]
-                    tables = [stacked[:, lo:hi] for lo, hi in spans]
-                steps = [(b, gather, table, live)
-                         for (b, gather, _, live), table in zip(steps, tables, strict=True)]
-        messages[active, :count] = working[:, :count]
-        peak = np.where(dst_real, messages[:, :count], -np.inf).max(axis=2, keepdims=True)
-        messages[:, :count] -= peak
-    beliefs = beliefs_of(unary, messages, np.arange(n))
-    results = []
-    for v in range(views):
-        kept = np.stack(history[v]) if len(recorded) else None  # iterations+1 × R × K
-        results.append(BeliefPropagationResult(
-            [beliefs[v, i, : sizes[i]] for i in range(n)], int(iterations[v]) if count else 0,
-            bool(residual[v] < tolerance) or not count, float(residual[v]),
-            _RowMessages(messages[v], plan.keys, first.sizes),
-            {} if kept is None else {int(i): np.exp(kept[:, r, : sizes[i]])
-                                     for r, i in enumerate(recorded)},
-            mode,
-        ))
-    return results
+                staying = np.array(going)
+                leaving = [v for v, g in zip(active, going, strict=True) if not g]
+                messages[leaving, :updates] = working[~staying, :updates]
+                active = [v for v, g in zip(active, going, strict=True) if g]
+                working, start = working[staying], start[staying]
+                tables, outputs = tables_of(active), [working[:, lo:hi] for lo, hi in spans]
+        messages[active, :updates] = working[:, :updates]
+        final_messages = messages[:, final]
+        final_messages -= np.where(final_real, final_messages, -np.inf).max(axis=2, keepdims=True)
+    incoming = np.add.reduce(np.take(messages, plan.into.T, axis=1), axis=1)
+    beliefs = _normalise_rows(unary + incoming)
+    histories: list[dict[int, np.ndarray]] = [{} for _ in range(views)]
+    if len(recorded):
+        counts = [len(s) for s in snapshots]
+        incoming = np.add.reduce(np.stack([s for per_view in snapshots for s in per_view]), axis=1)
+        kept_beliefs = _normalise_rows(np.repeat(unary[:, recorded], counts, axis=0) + incoming)
+        ends = np.cumsum(counts).tolist()
+        histories = [{int(i): np.exp(kept_beliefs[end - c:end, r, : sizes[i]])  # iterations+1 × K
+                      for r, i in enumerate(recorded.tolist())}
+                     for c, end in zip(counts, ends, strict=True)]
+    return [
+        BeliefPropagationResult(
+            [beliefs[v, i, :k] for i, k in enumerate(sizes)], iterations[v],
+            residual[v] < tolerance or not count, residual[v],
+            _RowMessages(messages[v], plan.keys, sizes), histories[v], mode,
+        )
+        for v in range(views)
+    ]
 
 
 class _RowMessages(Mapping[tuple[int, int], np.ndarray]):
@@ -1064,7 +1139,7 @@ class _BatchProducts(NamedTuple):
 
     weights: np.ndarray
     summed: np.ndarray
-    logs: np.ndarray  # the batch's new log messages, written in place
+    floored: np.ndarray  # ``summed`` floored at the least normal; its log is the new messages
     in_place: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # (weights, table, result) views
     gathered: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # (table, networks, edges)
 
@@ -1086,7 +1161,7 @@ def _batch_products(uses: TableUses, active: Sequence[int], batch_size: int, wid
     product do not depend on the other rows. A table of one edge in every network needs no
     gather: its weights and its results are strided views."""
     shape = (len(active), batch_size, width)
-    weights, summed, logs = np.empty(shape, dtype), np.zeros(shape, dtype), np.empty(shape, dtype)
+    weights, summed, floored = np.empty(shape, dtype), np.zeros(shape, dtype), np.empty(shape, dtype)
     position = {v: a for a, v in enumerate(active)}
     every = 0 if len(active) == 1 else slice(None)  # all the networks still iterating
     in_place, gathered = [], []
@@ -1102,7 +1177,7 @@ def _batch_products(uses: TableUses, active: Sequence[int], batch_size: int, wid
         elif kept:
             vs, ks = np.array(kept).T
             gathered.append((matrix, vs, ks))
-    return _BatchProducts(weights, summed, logs, in_place, gathered)
+    return _BatchProducts(weights, summed, floored, in_place, gathered)
 
 
 def map_configuration(network: PairwiseMarkovNetwork, result: BeliefPropagationResult) -> np.ndarray:

@@ -176,6 +176,86 @@ def test_views_sharing_a_table_object_share_one_product_and_agree():
             np.testing.assert_allclose(x, y, atol=1e-12)
 
 
+def in_place_sweep(net, schedule, mode, iterations):
+    """Loopy BP as :func:`belief_propagation` describes it: Eq. (13) in log space one message at a
+    time, each reading the messages as they stand (``flooding``: as the iteration found them);
+    ``sequential`` by source in reverse breadth-first order, then forward."""
+    rank = {node: r for r, node in enumerate(bp._tree_parents(net)[0])}
+    tables = {(i, j): t for (i, j), t in zip(net.edges, net.log_pairwise, strict=True)}
+    tables.update({(j, i): t.T for (i, j), t in zip(net.edges, net.log_pairwise, strict=True)})
+    sweep = [*sorted(tables, key=lambda key: (-rank[key[0]], -rank[key[1]])),
+             *sorted(tables, key=lambda key: (rank[key[0]], rank[key[1]]))]
+    messages = {key: np.zeros(net.sizes[key[1]]) for key in tables}
+    reduce = np.logaddexp.reduce if mode == "sum" else np.maximum.reduce
+    for _ in range(iterations):
+        given = dict(messages)
+        for src, dst in (list(tables) if schedule == "flooding" else sweep):
+            read = given if schedule == "flooding" else messages
+            inputs = net.log_unary[src] + sum(read[(k, src)] for k in net.neighbours[src] if k != dst)
+            message = reduce(inputs[:, None] + tables[(src, dst)], axis=0)
+            messages[(src, dst)] = message - message.max()
+    return messages
+
+
+@pytest.mark.parametrize("schedule", ["sequential", "flooding"])
+@pytest.mark.parametrize("mode", ["sum", "max"])
+@pytest.mark.parametrize("iterations", [1, 2, 3])
+def test_batched_messages_are_the_in_place_sweeps(schedule, mode, iterations):
+    # Each update writes its own row and reads each message's latest row by then: the messages
+    # after any number of iterations (not converged yet) are the one-at-a-time sweep's.
+    net = network(np.random.default_rng(iterations), [3, 5, 4, 6, 2, 5], [*LADDER, (1, 4)],
+                  spread=1.5, dtype=np.float64)
+    result = belief_propagation(net, mode=mode, schedule=schedule, max_iterations=iterations,
+                                tolerance=0.0)
+    assert result.iterations == iterations and not result.converged
+    for key, want in in_place_sweep(net, schedule, mode, iterations).items():
+        got = result.log_messages[key]
+        np.testing.assert_allclose(np.exp(got - got.max()), np.exp(want), atol=1e-12)
+
+
+def test_views_leaving_in_any_order_equal_separate_runs_to_the_bit():
+    # Stacked path: every product is a vector-matrix product of the same sizes as in a separate
+    # run, so each network equals its run alone whichever networks are still iterating — here
+    # network 2 first (networks 0, 1 and 3 remain: not a slice of the stack), then the others.
+    rng = np.random.default_rng(17)
+    sizes = [4, 9, 7, 12, 5, 8]
+    links = [scaled_table(rng.normal(0.0, 1.0, (sizes[i], sizes[j])), np.float32) for i, j in LADDER]
+    networks = []
+    for strength in (1.2, 1.0, 0.05, 1.5):
+        own = [rng.normal(0.0, strength, (sizes[i], sizes[j])) for i, j in LADDER]
+        shared = [e % 2 == 0 for e in range(len(LADDER))]  # a temporal link: one table object
+        networks.append(PairwiseMarkovNetwork(
+            [rng.normal(0.0, 1.0, k) for k in sizes], LADDER, own,
+            [link if s else scaled_table(t, np.float32) for link, s, t in zip(links, shared, own, strict=True)]))
+    together = belief_propagation_many(networks, tolerance=1e-7, max_iterations=100, record=[1, 4])
+    counts = [r.iterations for r in together]
+    assert counts[2] < min(counts[0], counts[1], counts[3]) and len(set(counts)) > 2
+    for net, joint in zip(networks, together, strict=True):
+        alone = belief_propagation(net, schedule="sequential", tolerance=1e-7, max_iterations=100,
+                                   record=[1, 4])
+        assert (joint.iterations, joint.converged, joint.residual) == (
+            alone.iterations, alone.converged, alone.residual)
+        for a, b in zip(alone.log_beliefs, joint.log_beliefs, strict=True):
+            np.testing.assert_array_equal(a, b)
+        for node in (1, 4):
+            np.testing.assert_array_equal(alone.history[node], joint.history[node])
+        for key in alone.log_messages:
+            np.testing.assert_array_equal(alone.log_messages[key], joint.log_messages[key])
+
+
+def test_padded_tables_are_the_tables_in_a_corner_of_zeros_made_once_per_width():
+    table = scaled_table(np.random.default_rng(2).normal(0.0, 1.0, (3, 5)), np.float32)
+    forward, backward = table.padded_tables(7)
+    assert forward.shape == backward.shape == (7, 7) and forward.dtype == np.float32
+    np.testing.assert_array_equal(forward[:3, :5], table.forward)
+    np.testing.assert_array_equal(backward[:5, :3], table.backward)
+    assert not forward[3:].any() and not forward[:, 5:].any() and not backward[:, 3:].any()
+    forward_shift, backward_shift = table.padded_shifts(7)
+    np.testing.assert_array_equal(forward_shift, np.r_[table.forward_shift, np.zeros(4)])
+    np.testing.assert_array_equal(backward_shift, np.r_[table.backward_shift, np.zeros(2)])
+    assert table.padded_tables(7)[0] is forward and table.padded_tables(8)[0].shape == (8, 8)
+
+
 def test_uniform_grid_links_are_one_table_equal_to_each_joint_computed_alone():
     pose = arm_pose({"l": 0.5, "r": 0.6}, {"l": 1.0, "r": 1.2})
     before, after = (frame_evidence(observation(pose, frame=f), model.EvidenceParams()) for f in (0, 1))
