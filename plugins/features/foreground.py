@@ -10,15 +10,66 @@ first samples come in, the first frame is the background, and nothing is foregro
 
 from __future__ import annotations
 
+import functools
 from collections import deque
+from collections.abc import Sequence
 from typing import ClassVar
 
+import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from plugins.features.motion import grey_image
 from plugins.messages import Frame, Mask
 from workbench import Context, Input, Kind, Node, Output
+
+
+@functools.cache
+def median_network(count: int) -> tuple[tuple[int, int, bool, bool], ...]:
+    """The compare-exchanges of Batcher's odd–even merge sort of ``count`` wires (Knuth, *The Art
+    of Computer Programming* vol. 3, §5.3.4) that the lower median, wire ``(count − 1) // 2``,
+    depends on, in order: ``(a, b, low, high)`` puts the smaller of wires ``a < b`` on ``a`` when
+    ``low`` and the larger on ``b`` when ``high`` (an output nothing reads is not computed).
+
+    The network is that of the next power of two, less the exchanges with a wire past ``count``:
+    an absent value is larger than every other, and such an exchange leaves them where they are.
+    """
+    size = 1 << max(count - 1, 0).bit_length()
+    exchanges = []
+    merged = 1
+    while merged < size:
+        apart = merged
+        while apart >= 1:
+            for start in range(apart % merged, size - apart, 2 * apart):
+                for offset in range(apart):
+                    a = start + offset
+                    if a // (2 * merged) == (a + apart) // (2 * merged) and a + apart < count:
+                        exchanges.append((a, a + apart))
+            apart //= 2
+        merged *= 2
+    needed, kept = {(count - 1) // 2}, []
+    for a, b in reversed(exchanges):
+        if a in needed or b in needed:
+            kept.append((a, b, a in needed, b in needed))
+            needed |= {a, b}
+    return tuple(reversed(kept))
+
+
+def lower_median(images: Sequence[np.ndarray]) -> np.ndarray:
+    """Per pixel the lower median of ``images`` (uint8, of one shape), the ``(n − 1) // 2``-th
+    smallest of the ``n``: ``np.partition(np.stack(images), (n − 1) // 2, axis=0)`` at that index.
+
+    By the :func:`median_network` of whole images, OpenCV's minimum and maximum: a tenth or less
+    of the cost of numpy's partition, which selects along the first axis pixel by pixel.
+    """
+    wires = list(images)
+    for a, b, low, high in median_network(len(wires)):
+        smaller, larger = wires[a], wires[b]
+        if low:
+            wires[a] = cv2.min(smaller, larger)
+        if high:
+            wires[b] = cv2.max(smaller, larger)
+    return wires[(len(wires) - 1) // 2]
 
 
 class MedianBackground:
@@ -39,8 +90,7 @@ class MedianBackground:
             self.history.append(grey)
             # The lower median (a sample itself, so still uint8), recomputed only when a sample
             # arrives: its cost is spread over `every` frames.
-            middle = (len(self.history) - 1) // 2
-            self.background = np.partition(np.stack(self.history), middle, axis=0)[middle]
+            self.background = lower_median(self.history)
             self._since_sample = 0
         self._since_sample += 1
         return self.background
@@ -48,8 +98,7 @@ class MedianBackground:
 
 def foreground_mask(grey: np.ndarray, background: np.ndarray, threshold: int) -> np.ndarray:
     """Pixels whose grey level differs from the background's by more than ``threshold`` (0/1)."""
-    difference = np.abs(grey.astype(np.int16) - background.astype(np.int16))
-    return (difference > threshold).astype(np.uint8)
+    return (cv2.absdiff(grey, background) > threshold).view(np.uint8)
 
 
 class ForegroundParams(BaseModel):

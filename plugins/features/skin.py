@@ -386,7 +386,8 @@ class Skin(Node):
         super().__init__(params, context)
         self.polar = CrCbGaussian(PRIOR_POLAR_MEAN, PRIOR_POLAR_COVARIANCE)
         self.gaussian = PRIOR_CRCB
-        self.histogram = prior_hs_histogram()
+        # Building the H–S prior costs as much as a dozen frames: made only for the model that reads it.
+        self.histogram = prior_hs_histogram() if params.model == "histogram_hs" else None
         self.fitted = False
 
     def _adapt(self, image: np.ndarray, box: tuple[float, float, float, float]) -> None:

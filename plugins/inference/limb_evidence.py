@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
 _CHUNK_ELEMENTS = 1 << 16
@@ -60,11 +61,15 @@ class MotionPixelSums:
         # A line's count fits in 16 bits for any image narrower than 32768 pixels.
         dtype = np.int16 if max(binary.shape) < 2**15 else np.int32
         sums = cls(np.zeros(_table_size(binary.shape, margin), dtype), binary.shape, margin)
-        # Each image's lines are the columns of the other (rows: the transposed mask's columns).
-        for block, across in zip(sums._blocks(), (np.ascontiguousarray(binary.T), binary), strict=True):
-            ends, lines = across.shape[0] + 1, across.shape[1]
+        # Each block's lines are the rows of the mask or of its transpose, and a line's prefix sums
+        # are the differences of two consecutive rows of the image's integral (32-bit: any image of
+        # fewer than 2³¹ pixels): OpenCV's integral costs a tenth of numpy's cumulative sums.
+        pixels = binary.view(np.uint8)
+        for block, image in zip(sums._blocks(), (pixels, cv2.transpose(pixels)), strict=True):
+            lines, ends = image.shape[0], image.shape[1] + 1
+            integral = cv2.integral(image)
             inside = block[margin : margin + lines]
-            inside[:, margin + 1 : margin + ends] = _prefix_sums_down(across.view(np.uint8), dtype).T
+            np.subtract(integral[1:], integral[:-1], out=inside[:, margin : margin + ends], casting="unsafe")
             inside[:, margin + ends :] = inside[:, margin + ends - 1 : margin + ends]
         return sums
 
@@ -90,25 +95,6 @@ class MotionPixelSums:
         if margin == self.margin:
             return self
         return MotionPixelSums.from_mask(np.diff(self.rows, axis=1), margin)
-
-
-def _prefix_sums_down(binary: np.ndarray, dtype: type) -> np.ndarray:
-    """Inclusive prefix sums of a 0/1 ``uint8`` image down its columns, in ``dtype`` (in
-    ``uint8`` for an image of at most 255 rows, whose sums fit).
-
-    Summed in ``uint8`` runs of at most 255 rows, each carried on from the last: numpy
-    accumulates 8-bit rows several times faster than anything wider, or along a row.
-    """
-    if len(binary) <= 255:
-        return np.cumsum(binary, axis=0, dtype=np.uint8)
-    sums = np.empty(binary.shape, dtype)
-    for top in range(0, len(binary), 255):
-        run = np.cumsum(binary[top : top + 255], axis=0, dtype=np.uint8)
-        if top:
-            np.add(run, sums[top - 1], out=sums[top : top + len(run)])
-        else:
-            sums[: len(run)] = run
-    return sums
 
 
 def _table_size(shape: tuple[int, int], margin: int) -> int:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from plugins.features.foreground import Foreground, MedianBackground, foreground_mask
+from plugins.features.foreground import Foreground, MedianBackground, foreground_mask, lower_median
 from plugins.messages import Frame
 from workbench import Context
 
@@ -23,6 +24,22 @@ def test_the_background_is_the_lower_median_of_the_samples():
         result = background.update(np.full((2, 2), value, np.uint8))
     # samples 10, 200, 30, 40: the lower median is 30
     np.testing.assert_array_equal(result, np.full((2, 2), 30, np.uint8))
+
+
+@pytest.mark.parametrize("count", range(1, 17))
+def test_the_median_network_selects_the_lower_median_of_every_zero_one_input(count):
+    # By the 0-1 principle a comparator network that selects the k-th smallest of every 0/1
+    # input selects it of every input: each of the 2^count inputs is one pixel here.
+    bits = ((np.arange(2**count)[None, :] >> np.arange(count)[:, None]) & 1).astype(np.uint8)
+    median = lower_median([row[None] for row in bits])
+    np.testing.assert_array_equal(median[0], np.sort(bits, axis=0)[(count - 1) // 2])
+
+
+@pytest.mark.parametrize("count", [1, 2, 5, 15, 16, 17, 31])
+def test_the_lower_median_is_numpys_partition(count):
+    images = list(np.random.default_rng(count).integers(0, 256, (count, 9, 7), dtype=np.uint8))
+    middle = (count - 1) // 2
+    np.testing.assert_array_equal(lower_median(images), np.partition(np.stack(images), middle, axis=0)[middle])
 
 
 def test_only_every_nth_frame_is_sampled_and_the_history_is_bounded():
