@@ -63,6 +63,16 @@ class EvidenceParams:
     defaults are their maximum-likelihood fit on the front training clips (``workbench train
     priors --calibrate``, recorded in the shipped ``front.npz``).
 
+    ``upper_arm_evidence`` chooses what the upper arm's logistic reads: ``count``, Eq. (5)'s
+    number of motion pixels, or ``fill``, the share of its rectangle's pixels that are motion
+    pixels (logistic ``fill_scale``, ``fill_offset``). A count grows with the rectangle's length,
+    so along a moving arm it favoured the longest upper arm in reach: the elbow placed on the
+    forearm, on 85–92% of the wrong elbows of the held-out punch. The fill does not grow with
+    length, and the lower arm's count, which does, then pulls the elbow back toward the shoulder;
+    the lower arm read as a fill too did worse. ``fill`` and its values were chosen on the
+    training clips (``benchmarks/multiframe_params.py``; ``notes/paper000_inference.md``,
+    session 7).
+
     The wrists' own evidence is the paper's hand detector: ``wrist_skin`` is the log-odds of a
     wrist candidate that is a skin blob (a hand) over one found by motion alone, and
     ``wrist_separation`` the log penalty of two wrists within :data:`HAND_SPAN` of each other —
@@ -83,6 +93,9 @@ class EvidenceParams:
     wrist_separation: float = 3.0
     foreground_weight: float = 1.0
     foreground_scale: float = 0.02
+    upper_arm_evidence: Literal["count", "fill"] = "fill"
+    fill_scale: float = 0.1
+    fill_offset: float = 0.3
 
 
 HAND_SPAN = 0.3
@@ -166,6 +179,13 @@ def _foreground_log_likelihood(contrast: np.ndarray, unit: float, params: Eviden
     )
 
 
+def _fill_log_likelihood(counts: np.ndarray, limb: Limb, width: float, params: EvidenceParams) -> np.ndarray:
+    """Eq. (5)'s logistic of the share of each rectangle's pixels that moved, ``E / (|b − a| · w)``
+    (a rectangle shorter than a pixel taken as one pixel long)."""
+    area = np.maximum(np.sqrt(_squared_distances(limb.starts, limb.ends)), 1.0) * width
+    return log_limb_likelihood(counts / area, scale=params.fill_scale, offset=params.fill_offset)
+
+
 def _tabulated(function, keys: np.ndarray) -> np.ndarray:
     """``function(keys)`` of integer ``keys``, evaluated once per value of their range when that is
     shorter than they are (a frame's limb counts: a few hundred values over ~50 000 pairs) and
@@ -220,7 +240,10 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         del limbs["lower", "r"]
     log_limb = {}
     for key, counts in zip(limbs, limb_counts(layers, list(limbs.values())), strict=True):
-        log_limb[key] = _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts[0])
+        if key[0] == "upper" and params.upper_arm_evidence == "fill":
+            log_limb[key] = _fill_log_likelihood(counts[0], limbs[key], width, params)
+        else:
+            log_limb[key] = _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts[0])
         if with_foreground:
             log_limb[key] = log_limb[key] + _tabulated(
                 lambda twice: _foreground_log_likelihood(twice / 2.0, unit, params),

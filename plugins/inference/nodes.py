@@ -67,6 +67,16 @@ class ArmInferenceParams(BaseModel):
         EvidenceParams.foreground_scale, gt=0,
         description="logistic scale of the foreground's band contrast, pixels / unit²",
     )
+    upper_arm_evidence: Literal["count", "fill"] = Field(
+        EvidenceParams.upper_arm_evidence,
+        description="upper arm's evidence: Eq. 5's motion-pixel count, or the share of its rectangle that moved",
+    )
+    fill_scale: float = Field(
+        EvidenceParams.fill_scale, gt=0, description="logistic scale of the upper arm's fill (a share)"
+    )
+    fill_offset: float = Field(
+        EvidenceParams.fill_offset, description="fill at which an upper arm is as likely as not"
+    )
     inference: Literal["marginal", "map"] = "marginal"
 
     def evidence(self) -> EvidenceParams:

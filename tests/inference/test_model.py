@@ -49,10 +49,15 @@ def eq8_log_posterior(obs: FrameObservation, priors, params: EvidenceParams, sta
         w = obs.candidates[f"wrist_{side}"][states[f"wrist_{side}"]]
         mask = draw_energy_mask(obs)
         for a, b, longest in ((s, e, params.max_upper_arm), (e, w, params.max_lower_arm)):
-            count = limb_pixel_counts_brute_force(mask, a[None], b[None], params.limb_width * unit,
-                                                  longest * unit)[0, 0]
-            total += float(log_limb_likelihood(np.array([count / unit**2]), params.logistic_scale,
-                                               params.logistic_offset)[0])
+            width = params.limb_width * unit
+            count = limb_pixel_counts_brute_force(mask, a[None], b[None], width, longest * unit)[0, 0]
+            if b is e and params.upper_arm_evidence == "fill":
+                fill = count / (max(float(np.linalg.norm(e - s)), 1.0) * width)
+                total += float(log_limb_likelihood(np.array([fill]), params.fill_scale,
+                                                   params.fill_offset)[0])
+            else:
+                total += float(log_limb_likelihood(np.array([count / unit**2]), params.logistic_scale,
+                                                   params.logistic_offset)[0])
         g = priors.grid.index(PERSON.normalise(np.array([s, e, w])))
         upper = priors.tables[(f"shoulder_{side}", f"elbow_{side}")]
         lower = priors.tables[(f"elbow_{side}", f"wrist_{side}")]
@@ -66,7 +71,8 @@ def draw_energy_mask(obs: FrameObservation) -> np.ndarray:
     return np.diff(rows, axis=1).astype(np.uint8)
 
 
-def test_single_frame_network_is_eq_8_and_bp_is_exact(priors):
+@pytest.mark.parametrize("upper_arm_evidence", ["count", "fill"])
+def test_single_frame_network_is_eq_8_and_bp_is_exact(priors, upper_arm_evidence):
     rng = np.random.default_rng(1)
     pose = random_pose(rng)
     # Three candidates per joint: the truth and two others, so every configuration can be listed.
@@ -75,7 +81,7 @@ def test_single_frame_network_is_eq_8_and_bp_is_exact(priors):
     }
     obs = FrameObservation(0, candidates, {s: SHOULDERS[s][None] for s in "lr"},
                            observation(pose).energy)
-    params = EvidenceParams()
+    params = EvidenceParams(upper_arm_evidence=upper_arm_evidence)
     evidence = frame_evidence(obs, params)
     network = arm_network([evidence], priors)
     assert network.is_forest()
