@@ -179,13 +179,6 @@ def _foreground_log_likelihood(contrast: np.ndarray, unit: float, params: Eviden
     )
 
 
-def _fill_log_likelihood(counts: np.ndarray, limb: Limb, width: float, params: EvidenceParams) -> np.ndarray:
-    """Eq. (5)'s logistic of the share of each rectangle's pixels that moved, ``E / (|b − a| · w)``
-    (a rectangle shorter than a pixel taken as one pixel long)."""
-    area = np.maximum(np.sqrt(_squared_distances(limb.starts, limb.ends)), 1.0) * width
-    return log_limb_likelihood(counts / area, scale=params.fill_scale, offset=params.fill_offset)
-
-
 def _tabulated(function, keys: np.ndarray) -> np.ndarray:
     """``function(keys)`` of integer ``keys``, evaluated once per value of their range when that is
     shorter than they are (a frame's limb counts: a few hundred values over ~50 000 pairs) and
@@ -209,6 +202,18 @@ def _squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     down *= down
     squared += down
     return squared
+
+
+def _upper_arm_log_likelihood(counts: np.ndarray, limb: Limb, unit: float,
+                              params: EvidenceParams) -> np.ndarray:
+    """The upper arms' evidence of their motion-pixel ``counts`` (``len(starts) × len(ends)``):
+    Eq. (5) of the count, or for ``fill`` its logistic of the share of each rectangle's pixels
+    that moved, ``E / (|b − a| · w)`` (a rectangle shorter than a pixel taken as one pixel long)."""
+    if params.upper_arm_evidence == "count":
+        return _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts)
+    lengths = np.maximum(np.sqrt(_squared_distances(limb.starts, limb.ends)), 1.0)
+    return log_limb_likelihood(counts / (lengths * params.limb_width * unit),
+                               scale=params.fill_scale, offset=params.fill_offset)
 
 
 def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> FrameEvidence:
@@ -240,8 +245,8 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         del limbs["lower", "r"]
     log_limb = {}
     for key, counts in zip(limbs, limb_counts(layers, list(limbs.values())), strict=True):
-        if key[0] == "upper" and params.upper_arm_evidence == "fill":
-            log_limb[key] = _fill_log_likelihood(counts[0], limbs[key], width, params)
+        if key[0] == "upper":
+            log_limb[key] = _upper_arm_log_likelihood(counts[0], limbs[key], unit, params)
         else:
             log_limb[key] = _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts[0])
         if with_foreground:
@@ -412,19 +417,18 @@ def refine_shoulders(
     open_sides = [side for side in SIDES if side not in refined]
     arm = {side: np.asarray(elbows[side], dtype=np.float64).reshape(1, 2) for side in open_sides}
     # Both sides' upper arms in one count: each call has a fixed cost that two tiny ones pay twice.
-    upper_arms = limb_counts(
-        [(obs.energy, params.limb_width * person.unit)],
-        [Limb(obs.shoulders[side], arm[side], params.max_upper_arm * person.unit) for side in open_sides],
-    ) if open_sides else []
-    for side, counts in zip(open_sides, upper_arms, strict=True):
-        shoulders, elbow, counts = obs.shoulders[side], arm[side], counts[0, :, 0]
+    limbs = [Limb(obs.shoulders[side], arm[side], params.max_upper_arm * person.unit) for side in open_sides]
+    upper_arms = limb_counts([(obs.energy, params.limb_width * person.unit)], limbs) if open_sides else []
+    for side, limb, counts in zip(open_sides, limbs, upper_arms, strict=True):
+        shoulders, elbow = obs.shoulders[side], arm[side]
+        log_upper = _upper_arm_log_likelihood(counts[0], limb, person.unit, params)[:, 0]
         prior = priors.log_pair_of_cells(
             (f"shoulder_{side}", f"elbow_{side}"), evidence.grid_cells(priors.grid)[f"shoulder_{side}"],
             priors.grid.index(person.normalise(elbow)),
         )[:, 0]
         hypothesis = np.log(obs.shoulder_scores.get(side, np.ones(len(shoulders))))
         refined[side] = shoulders[
-            int(np.argmax(_log_likelihood(counts, person.unit, params) + prior + hypothesis))
+            int(np.argmax(log_upper + prior + hypothesis))
         ]
     return refined
 
