@@ -17,7 +17,7 @@ highest posterior win (§3.2).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Literal
 
@@ -390,8 +390,9 @@ LoopySchedule = Literal["sequential", "flooding"]
 class ArmEstimate:
     """The winning view's configuration for one frame of a window.
 
-    ``joints`` holds pixel positions of the four state joints and of the (refined) shoulders;
-    ``chosen`` the state index of each state joint; ``beliefs`` its normalised belief over its
+    ``joints`` holds pixel positions of the four state joints (the elbows refined about their
+    chosen candidates, :func:`refine_elbows`) and of the refined shoulders; ``chosen`` the state
+    index of each state joint; ``beliefs`` its normalised belief over its
     candidates, and ``history`` those beliefs before the first BP iteration and after each one.
     """
 
@@ -431,6 +432,43 @@ def refine_shoulders(
             int(np.argmax(log_upper + prior + hypothesis))
         ]
     return refined
+
+
+ELBOW_REFINE_STEPS = 4
+"""Points of the elbow refinement's square lattice per radius (:func:`refine_elbows`)."""
+
+
+def refinement_offsets(reach: float) -> np.ndarray:
+    """The points of a square lattice (:data:`ELBOW_REFINE_STEPS` per ``reach``) within ``reach``
+    pixels of the origin, ``N × 2``; the origin among them."""
+    axis = np.linspace(-reach, reach, 2 * ELBOW_REFINE_STEPS + 1)
+    offsets = np.stack(np.meshgrid(axis, axis), axis=-1).reshape(-1, 2)
+    return offsets[np.einsum("ij,ij->i", offsets, offsets) <= reach**2 * (1 + 1e-9)]
+
+
+def refine_elbows(
+    evidence: FrameEvidence, joints: Mapping[str, np.ndarray], priors: ArmPriors, radius: float
+) -> dict[str, np.ndarray]:
+    """Move each side's chosen elbow to the most likely point within ``radius`` shoulder widths of
+    it, given the girdle's shoulder and the chosen wrist: the frame's own terms of Eq. (8) (both
+    limbs' evidence, their priors, the elbow's marginal) on a lattice of points about it.
+
+    An elbow candidate is where the detector met a border of motion, so the chosen one can lie
+    beside the elbow that the limbs' evidence puts between the candidates."""
+    obs = evidence.observation
+    offsets = refinement_offsets(radius * evidence.person.unit)
+    candidates = dict(obs.candidates)
+    for side in SIDES:
+        candidates[f"elbow_{side}"] = np.asarray(joints[f"elbow_{side}"], dtype=np.float64) + offsets
+        candidates[f"wrist_{side}"] = np.asarray(joints[f"wrist_{side}"], dtype=np.float64).reshape(1, 2)
+    local = frame_evidence(replace(obs, candidates=candidates, hands={}), evidence.params)
+    unary, lower = frame_factors(local, priors)
+    return {
+        side: candidates[f"elbow_{side}"][
+            int(np.argmax(unary[STATE_JOINTS.index(f"elbow_{side}")] + lower[k][:, 0]))
+        ]
+        for k, side in enumerate(SIDES)
+    }
 
 
 def _run(
@@ -473,6 +511,7 @@ def infer_arms(
     max_iterations: int = 30,
     tolerance: float = 1e-4,
     damping: float = 0.0,
+    elbow_refine_radius: float = 0.25,
 ) -> ArmEstimate:
     """Infer the arm joints of a window of frames under each view's priors and keep the best view.
 
@@ -494,6 +533,11 @@ def infer_arms(
         forest and gets one exact two-pass sweep. All views' windows run in one batched call
         (:func:`~plugins.inference.bp.belief_propagation_many`), each stopping at its own
         convergence.
+    elbow_refine_radius : float
+        After inference, each reported elbow moves to its most likely point within this many
+        shoulder widths (:func:`refine_elbows`; 0: the chosen candidate). 0.25 was the best of
+        0.1, 0.15 and 0.25 on the training clips (multi-frame FER, all views: 0.659 without,
+        0.648 with; ``benchmarks/multiframe_params.py``).
 
     Returns
     -------
@@ -517,6 +561,9 @@ def infer_arms(
     candidates = evidence.observation.candidates
     chosen = {name: int(states[record[k]]) for k, name in enumerate(STATE_JOINTS)}
     joints = {name: candidates[name][chosen[name]] for name in STATE_JOINTS}
+    if elbow_refine_radius > 0:
+        elbows = refine_elbows(evidence, joints, priors, elbow_refine_radius)
+        joints.update({f"elbow_{side}": elbows[side] for side in SIDES})
     shoulders = refine_shoulders(evidence, {s: joints[f"elbow_{s}"] for s in SIDES}, priors)
     joints.update({f"shoulder_{side}": shoulders[side] for side in SIDES})
     return ArmEstimate(

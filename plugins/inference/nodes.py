@@ -78,6 +78,10 @@ class ArmInferenceParams(BaseModel):
         EvidenceParams.fill_offset, description="fill at which an upper arm is as likely as not"
     )
     inference: Literal["marginal", "map"] = "marginal"
+    elbow_refine_radius: float = Field(
+        0.25, ge=0,
+        description="after inference, move each elbow to its most likely point this near (shoulder widths; 0: off)",
+    )
 
     def evidence(self) -> EvidenceParams:
         """The model's evidence settings: the params of the same names."""
@@ -259,7 +263,8 @@ class SingleFrameInference(Node):
         evidence = estimate = None
         if observation is not None:
             evidence = frame_evidence(observation, self.evidence_params)
-            estimate = infer_arms([evidence], self.priors, inference=self.params.inference)
+            estimate = infer_arms([evidence], self.priors, inference=self.params.inference,
+                                  elbow_refine_radius=self.params.elbow_refine_radius)
         pose, view, beliefs, _ = estimate_messages(estimate, evidence)
         return {"pose2d": pose, "view": view, "beliefs": beliefs}
 
@@ -333,6 +338,7 @@ class MultiFrameInference(Node):
                 max_iterations=self.params.max_iterations,
                 tolerance=self.params.tolerance,
                 damping=self.params.damping,
+                elbow_refine_radius=self.params.elbow_refine_radius,
             )
         pose, view, beliefs, history = estimate_messages(estimate, by_frame.get(frame))
         history.joints = {

@@ -18,6 +18,7 @@ from plugins.inference.model import (
     frame_evidence,
     frame_factors,
     infer_arms,
+    refinement_offsets,
 )
 from plugins.inference.priors import ArmPriors
 from tests.inference.synthetic import (
@@ -170,6 +171,30 @@ def test_shoulders_are_refined_among_girdle_candidates(priors):
     for side in "lr":
         if np.linalg.norm(estimate.joints[f"elbow_{side}"] - pose[f"elbow_{side}"]) < 10:
             np.testing.assert_allclose(estimate.joints[f"shoulder_{side}"], SHOULDERS[side])
+
+
+def test_a_refined_elbow_is_eq_8s_best_point_near_the_chosen_candidate(priors):
+    rng = np.random.default_rng(7)
+    pose = random_pose(rng)
+    params = EvidenceParams()
+    evidence = frame_evidence(observation(pose), params)
+    chosen = infer_arms([evidence], {"front": priors}, elbow_refine_radius=0.0)
+    refined = infer_arms([evidence], {"front": priors}, elbow_refine_radius=0.25)
+    offsets = refinement_offsets(0.25 * PERSON.unit)
+    assert refined.chosen == chosen.chosen  # the beliefs and states stay the candidates'
+    for side in "lr":
+        elbow, wrist = f"elbow_{side}", f"wrist_{side}"
+        # Eq. (8) from its definition with this side's elbow at each lattice point and every
+        # other joint where inference put it.
+        fixed = {name: chosen.joints[name][None] for name in STATE_JOINTS}
+        lattice = chosen.joints[elbow] + offsets
+        obs = FrameObservation(0, {**fixed, elbow: lattice}, evidence.observation.shoulders,
+                               evidence.observation.energy)
+        scores = [eq8_log_posterior(obs, priors, params, {**dict.fromkeys(STATE_JOINTS, 0), elbow: k})
+                  for k in range(len(lattice))]
+        np.testing.assert_allclose(refined.joints[elbow], lattice[int(np.argmax(scores))])
+        assert refined.joints[wrist].tolist() == chosen.joints[wrist].tolist()
+    assert any(not np.array_equal(refined.joints[f"elbow_{s}"], chosen.joints[f"elbow_{s}"]) for s in "lr")
 
 
 def _two_forearms(pose, decoy_side="l"):

@@ -62,7 +62,12 @@ def test_single_frame_node_outputs_the_arms_view_and_beliefs(prior_file):
         belief = beliefs.joints[name]
         assert belief.belief.sum() == pytest.approx(1.0, abs=1e-4)
         chosen = belief.points[belief.chosen]
-        assert (joints[name].x, joints[name].y) == pytest.approx(tuple(chosen))
+        position = np.array([joints[name].x, joints[name].y])
+        if name.startswith("wrist"):
+            assert tuple(position) == pytest.approx(tuple(chosen))
+        else:  # refined about the chosen candidate
+            reach = params.elbow_refine_radius * np.linalg.norm(SHOULDERS["l"] - SHOULDERS["r"])
+            assert np.linalg.norm(position - chosen) <= reach + 1e-9
     elbow = np.array([joints["elbow_l"].x, joints["elbow_l"].y])
     assert np.linalg.norm(elbow - pose["elbow_l"]) < 0.5 * UPPER
     assert Beliefs.decode(beliefs.encode()) == beliefs
