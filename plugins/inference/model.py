@@ -447,11 +447,18 @@ def refinement_offsets(reach: float) -> np.ndarray:
 
 
 def refine_elbows(
-    evidence: FrameEvidence, joints: Mapping[str, np.ndarray], priors: ArmPriors, radius: float
+    evidence: FrameEvidence,
+    joints: Mapping[str, np.ndarray],
+    priors: ArmPriors,
+    radius: float,
+    neighbours: Sequence[tuple[FrameEvidence, Mapping[str, np.ndarray]]] = (),
+    temporal_sigma: float = 0.25,
 ) -> dict[str, np.ndarray]:
     """Move each side's chosen elbow to the most likely point within ``radius`` shoulder widths of
-    it, given the girdle's shoulder and the chosen wrist: the frame's own terms of Eq. (8) (both
-    limbs' evidence, their priors, the elbow's marginal) on a lattice of points about it.
+    it, every other joint of the window held where inference put it: on a lattice of points about
+    the elbow, the terms of the posterior that involve it — both limbs' evidence, their priors and
+    the elbow's marginal (Eq. 8), and Eq. (12)'s links to the same elbow in the ``neighbours``
+    (the adjacent frames of a window, each with its chosen joints).
 
     An elbow candidate is where the detector met a border of motion, so the chosen one can lie
     beside the elbow that the limbs' evidence puts between the candidates."""
@@ -463,12 +470,15 @@ def refine_elbows(
         candidates[f"wrist_{side}"] = np.asarray(joints[f"wrist_{side}"], dtype=np.float64).reshape(1, 2)
     local = frame_evidence(replace(obs, candidates=candidates, hands={}), evidence.params)
     unary, lower = frame_factors(local, priors)
-    return {
-        side: candidates[f"elbow_{side}"][
-            int(np.argmax(unary[STATE_JOINTS.index(f"elbow_{side}")] + lower[k][:, 0]))
-        ]
-        for k, side in enumerate(SIDES)
-    }
+    refined = {}
+    for k, side in enumerate(SIDES):
+        name = f"elbow_{side}"
+        score = unary[STATE_JOINTS.index(name)] + lower[k][:, 0]
+        for other, other_joints in neighbours:
+            sigma = temporal_sigma * (evidence.person.unit + other.person.unit) / 2.0
+            score = score - _squared_distances(candidates[name], other_joints[name][None])[:, 0] / (2 * sigma**2)
+        refined[side] = candidates[name][int(np.argmax(score))]
+    return refined
 
 
 def _run(
@@ -535,7 +545,8 @@ def infer_arms(
         convergence.
     elbow_refine_radius : float
         After inference, each reported elbow moves to its most likely point within this many
-        shoulder widths (:func:`refine_elbows`; 0: the chosen candidate). 0.25 was the best of
+        shoulder widths, the window's other joints held (:func:`refine_elbows`, with the temporal
+        links to the adjacent frames' elbows; 0: the chosen candidate). 0.25 was the best of
         0.1, 0.15 and 0.25 on the training clips (multi-frame FER, all views: 0.659 without,
         0.648 with; ``benchmarks/multiframe_params.py``).
 
@@ -562,7 +573,13 @@ def infer_arms(
     chosen = {name: int(states[record[k]]) for k, name in enumerate(STATE_JOINTS)}
     joints = {name: candidates[name][chosen[name]] for name in STATE_JOINTS}
     if elbow_refine_radius > 0:
-        elbows = refine_elbows(evidence, joints, priors, elbow_refine_radius)
+        # The adjacent frames' chosen joints, the window's other nodes as inference left them.
+        neighbours = [
+            (evidences[t], {name: evidences[t].observation.candidates[name][states[4 * t + k]]
+                            for k, name in enumerate(STATE_JOINTS)})
+            for t in (output_index - 1, output_index + 1) if 0 <= t < len(evidences)
+        ]
+        elbows = refine_elbows(evidence, joints, priors, elbow_refine_radius, neighbours, temporal_sigma)
         joints.update({f"elbow_{side}": elbows[side] for side in SIDES})
     shoulders = refine_shoulders(evidence, {s: joints[f"elbow_{s}"] for s in SIDES}, priors)
     joints.update({f"shoulder_{side}": shoulders[side] for side in SIDES})

@@ -18,6 +18,7 @@ from plugins.inference.model import (
     frame_evidence,
     frame_factors,
     infer_arms,
+    refine_elbows,
     refinement_offsets,
 )
 from plugins.inference.priors import ArmPriors
@@ -195,6 +196,20 @@ def test_a_refined_elbow_is_eq_8s_best_point_near_the_chosen_candidate(priors):
         np.testing.assert_allclose(refined.joints[elbow], lattice[int(np.argmax(scores))])
         assert refined.joints[wrist].tolist() == chosen.joints[wrist].tolist()
     assert any(not np.array_equal(refined.joints[f"elbow_{s}"], chosen.joints[f"elbow_{s}"]) for s in "lr")
+
+
+def test_a_refined_elbow_follows_a_tight_temporal_link_to_the_next_frame(priors):
+    pose = random_pose(np.random.default_rng(7))
+    evidence = frame_evidence(observation(pose), EvidenceParams())
+    joints = infer_arms([evidence], {"front": priors}, elbow_refine_radius=0.0).joints
+    # The next frame's elbows just past the lattice's edge: with a σ far below the lattice step
+    # the link outweighs everything else, so each elbow goes to the lattice point nearest them.
+    reach = 0.25 * PERSON.unit
+    nearby = {name: joints[name] + (np.array([reach + 1.0, 0.0]) if name.startswith("elbow") else 0.0)
+              for name in joints}
+    refined = refine_elbows(evidence, joints, priors, 0.25, [(evidence, nearby)], temporal_sigma=0.01)
+    for side in "lr":
+        np.testing.assert_allclose(refined[side], joints[f"elbow_{side}"] + [reach, 0.0])
 
 
 def _two_forearms(pose, decoy_side="l"):
