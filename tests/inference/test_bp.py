@@ -302,16 +302,21 @@ def test_per_edge_runs_together_equal_separate_runs_exactly():
     counts = set()
     for network, joint in zip(networks, together, strict=True):
         alone = belief_propagation(network, schedule="sequential", tolerance=1e-8, record=[1, 2])
-        assert (joint.iterations, joint.converged, joint.residual) == (
-            alone.iterations, alone.converged, alone.residual)
+        assert_same_run(alone, joint, (1, 2))
         counts.add(joint.iterations)
-        for a, b in zip(alone.log_beliefs, joint.log_beliefs, strict=True):
-            np.testing.assert_array_equal(a, b)
-        for node in (1, 2):
-            np.testing.assert_array_equal(alone.history[node], joint.history[node])
-        for key in alone.log_messages:
-            np.testing.assert_array_equal(alone.log_messages[key], joint.log_messages[key])
     assert len(counts) > 1
+
+
+def assert_same_run(alone, joint, recorded) -> None:
+    """A network's result from a batched run is its separate run's, to the bit."""
+    assert (joint.iterations, joint.converged, joint.residual) == (
+        alone.iterations, alone.converged, alone.residual)
+    for a, b in zip(alone.log_beliefs, joint.log_beliefs, strict=True):
+        np.testing.assert_array_equal(a, b)
+    for node in recorded:
+        np.testing.assert_array_equal(alone.history[node], joint.history[node])
+    for key in alone.log_messages:
+        np.testing.assert_array_equal(alone.log_messages[key], joint.log_messages[key])
 
 
 @pytest.mark.parametrize("active", [[0, 1, 2], [0, 2], [1, 2], [1]])

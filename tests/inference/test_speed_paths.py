@@ -25,7 +25,7 @@ from plugins.inference.model import (
 )
 from plugins.inference.priors import ArmPriors
 from tests.inference.synthetic import arm_pose, grid_candidates, observation
-from tests.inference.test_bp import brute_force
+from tests.inference.test_bp import assert_same_run, brute_force
 
 LADDER = [(0, 1), (2, 3), (0, 2), (1, 3), (2, 4), (3, 5), (4, 5)]  # two frames and a half: loops
 
@@ -233,14 +233,7 @@ def test_views_leaving_in_any_order_equal_separate_runs_to_the_bit():
     for net, joint in zip(networks, together, strict=True):
         alone = belief_propagation(net, schedule="sequential", tolerance=1e-7, max_iterations=100,
                                    record=[1, 4])
-        assert (joint.iterations, joint.converged, joint.residual) == (
-            alone.iterations, alone.converged, alone.residual)
-        for a, b in zip(alone.log_beliefs, joint.log_beliefs, strict=True):
-            np.testing.assert_array_equal(a, b)
-        for node in (1, 4):
-            np.testing.assert_array_equal(alone.history[node], joint.history[node])
-        for key in alone.log_messages:
-            np.testing.assert_array_equal(alone.log_messages[key], joint.log_messages[key])
+        assert_same_run(alone, joint, (1, 4))
 
 
 def test_padded_tables_are_the_tables_in_a_corner_of_zeros_made_once_per_width():
