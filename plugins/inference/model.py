@@ -290,6 +290,17 @@ def frame_factors(
     return evidence.factors[key]
 
 
+def _log_link(before: np.ndarray, after: np.ndarray, sigma: float) -> np.ndarray:
+    """Eq. (12)'s log link ``−|s^t − s^{t+1}|² / (2σ²)`` of every pair of points (``σ`` in pixels)."""
+    squared = _squared_distances(before, after)
+    return np.divide(np.negative(squared, out=squared), 2.0 * sigma**2, out=squared)
+
+
+def _link_sigma(before: FrameEvidence, after: FrameEvidence, temporal_sigma: float) -> float:
+    """Eq. (12)'s ``σ`` in pixels: ``temporal_sigma`` shoulder widths of the two frames' mean unit."""
+    return temporal_sigma * (before.person.unit + after.person.unit) / 2.0
+
+
 def temporal_links(
     before: FrameEvidence, after: FrameEvidence, temporal_sigma: float
 ) -> list[np.ndarray]:
@@ -298,7 +309,7 @@ def temporal_links(
     key = (after.observation.frame, temporal_sigma)
     if key in before.links:
         return before.links[key]
-    sigma = temporal_sigma * (before.person.unit + after.person.unit) / 2.0
+    sigma = _link_sigma(before, after, temporal_sigma)
     links: list[np.ndarray] = []
     pairs: list[tuple[np.ndarray, np.ndarray]] = []
     for name in STATE_JOINTS:
@@ -311,8 +322,7 @@ def temporal_links(
         if same is not None:
             links.append(links[same])
             continue
-        squared = _squared_distances(*pair)
-        links.append(np.divide(np.negative(squared, out=squared), 2.0 * sigma**2, out=squared))
+        links.append(_log_link(*pair, sigma))
     before.links[key] = links
     return links
 
@@ -475,8 +485,8 @@ def refine_elbows(
         name = f"elbow_{side}"
         score = unary[STATE_JOINTS.index(name)] + lower[k][:, 0]
         for other, other_joints in neighbours:
-            sigma = temporal_sigma * (evidence.person.unit + other.person.unit) / 2.0
-            score = score - _squared_distances(candidates[name], other_joints[name][None])[:, 0] / (2 * sigma**2)
+            sigma = _link_sigma(evidence, other, temporal_sigma)
+            score = score + _log_link(candidates[name], other_joints[name][None], sigma)[:, 0]
         refined[side] = candidates[name][int(np.argmax(score))]
     return refined
 
