@@ -444,6 +444,11 @@ def refine_shoulders(
     return refined
 
 
+ELBOW_REFINE_RADIUS = 0.25
+"""Shoulder widths an elbow may move from its chosen candidate (:func:`refine_elbows`): the best of
+0.1, 0.15 and 0.25 on the training clips (multi-frame FER over all views: 0.659 without, 0.643
+with, the temporal links included; ``benchmarks/multiframe_params.py``)."""
+
 ELBOW_REFINE_STEPS = 4
 """Points of the elbow refinement's square lattice per radius (:func:`refine_elbows`)."""
 
@@ -531,7 +536,7 @@ def infer_arms(
     max_iterations: int = 30,
     tolerance: float = 1e-4,
     damping: float = 0.0,
-    elbow_refine_radius: float = 0.25,
+    elbow_refine_radius: float = ELBOW_REFINE_RADIUS,
 ) -> ArmEstimate:
     """Infer the arm joints of a window of frames under each view's priors and keep the best view.
 
@@ -556,9 +561,7 @@ def infer_arms(
     elbow_refine_radius : float
         After inference, each reported elbow moves to its most likely point within this many
         shoulder widths, the window's other joints held (:func:`refine_elbows`, with the temporal
-        links to the adjacent frames' elbows; 0: the chosen candidate). 0.25 was the best of
-        0.1, 0.15 and 0.25 on the training clips (multi-frame FER, all views: 0.659 without,
-        0.648 with; ``benchmarks/multiframe_params.py``).
+        links to the adjacent frames' elbows; 0: the chosen candidate).
 
     Returns
     -------

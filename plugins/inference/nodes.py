@@ -12,6 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from plugins.inference.limb_evidence import MotionPixelSums
 from plugins.inference.model import (
+    ELBOW_REFINE_RADIUS,
     STATE_JOINTS,
     ArmEstimate,
     EvidenceParams,
@@ -79,7 +80,7 @@ class ArmInferenceParams(BaseModel):
     )
     inference: Literal["marginal", "map"] = "marginal"
     elbow_refine_radius: float = Field(
-        0.25, ge=0,
+        ELBOW_REFINE_RADIUS, ge=0,
         description="after inference, move each elbow to its most likely point this near (shoulder widths; 0: off)",
     )
 
