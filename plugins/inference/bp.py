@@ -64,17 +64,17 @@ class ScaledTable:
         """``forward`` and ``backward``, each in the corner of a ``width × width`` block of 0s (a
         padded state receives nothing), as a loopy run stacks them; made once per width, for a
         frame's tables sit in every window that holds the frame."""
-        key = ("tables", width)
-        if key not in self._padded:
-            self._padded[key] = (_in_corner(self.forward, width), _in_corner(self.backward, width))
-        return self._padded[key]
+        return self._padded_pair("tables", width, self.forward, self.backward)
 
     def padded_shifts(self, width: int) -> tuple[np.ndarray, np.ndarray]:
         """``forward_shift`` and ``backward_shift`` padded with 0 to ``width`` (:meth:`padded_tables`)."""
-        key = ("shifts", width)
+        return self._padded_pair("shifts", width, self.forward_shift, self.backward_shift)
+
+    def _padded_pair(self, kind: str, width: int, forward: np.ndarray,
+                     backward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = (kind, width)
         if key not in self._padded:
-            self._padded[key] = (_in_corner(self.forward_shift, width),
-                                 _in_corner(self.backward_shift, width))
+            self._padded[key] = (_in_corner(forward, width), _in_corner(backward, width))
         return self._padded[key]
 
 
