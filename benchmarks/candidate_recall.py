@@ -87,7 +87,7 @@ def run_candidates(frames: list[np.ndarray]) -> dict[str, list]:
     out: dict[str, list] = {"detected": [], "uniform": []}
     for t, image in enumerate(frames):
         frame = Frame(frame=t, image=image)
-        energy = motion.process(t, image=frame)["energy"]
+        energy = motion.process(t, image=[frame])["energy"]  # trailing: the node keeps the frames before
         faces = face.process(t, image=frame)["faces"]
         blobs = skin.process(t, image=frame, faces=faces)["blobs"]
         out["detected"].append(detected.process(t, faces=faces, energy=energy, blobs=blobs)["candidates"])

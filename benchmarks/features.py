@@ -78,7 +78,7 @@ def main() -> None:
         for t, image in enumerate(clip):
             frame = Frame(frame=t, image=image)
             start = time.perf_counter()
-            energy = motion.process(t, image=frame)["energy"]
+            energy = motion.process(t, image=[frame])["energy"]  # trailing: the node keeps the frames before
             after_motion = time.perf_counter()
             faces = face.process(t, image=frame)["faces"]
             after_face = time.perf_counter()

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from plugins.messages import Frame, Mask
-from workbench import Context, Input, Kind, Node, Output
+from workbench import Context, Input, Kind, Node, Output, Window
 
 
 def grey_image(image: np.ndarray, blur: int = 0) -> np.ndarray:
@@ -89,60 +89,70 @@ def motion_energy_images(differences: np.ndarray, tau: int) -> np.ndarray:
     return (window > 0).astype(np.uint8)
 
 
-class MotionEnergyState:
-    """Streaming E_τ in O(H·W) per frame whatever τ: each pixel keeps the last frame it moved in.
-
-    E_τ(t) is then exactly ``t − last_moved < τ``, the same as the OR over a ring of τ masks
-    (:func:`motion_energy_images`) without storing them.
-    """
-
-    def __init__(self, shape: tuple[int, int], tau: int) -> None:
-        if tau < 1:
-            raise ValueError(f"tau must be at least 1, got {tau}")
-        self.tau = tau
-        self.last_moved = np.full(shape, np.iinfo(np.int32).min // 2, dtype=np.int32)
-
-    def update(self, difference: np.ndarray, t: int) -> np.ndarray:
-        """Record D at frame ``t`` (frames in increasing order) and return E_τ at ``t``."""
-        self.last_moved[difference > 0] = t
-        return ((t - self.last_moved) < self.tau).astype(np.uint8)
-
-
 class MotionEnergyParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     threshold: float = Field(12.0, description="grey-level difference for a moving pixel")
     tau: int = Field(5, ge=1, description="frames OR-ed into the motion-energy image (τ of Eq. 2)")
+    align: Literal["trailing", "centre"] = Field(
+        "trailing",
+        description="E_τ of frame t from the τ frames ending at t (Eq. 2), or from those centred on t",
+    )
     blur: int = Field(3, ge=0, description="Gaussian blur kernel before differencing (0 = none)")
     open_radius: int = Field(0, ge=0, description="opening radius on D, removes noise specks")
     close_radius: int = Field(1, ge=0, description="closing radius on D, fills pinholes")
 
 
 class MotionEnergy(Node):
-    """Grey frame differencing D and the motion-energy image E_τ (Gao & Shi, Eqs. 1–2)."""
+    """Grey frame differencing D and the motion-energy image E_τ (Gao & Shi, Eqs. 1–2).
+
+    Eq. 2's E_τ at frame t ORs the τ frames' D that end at t, so a moving limb's evidence is where
+    the limb was over those frames, (τ − 1)/2 frames behind where it is at t. ``align: centre``
+    ORs the τ frames centred on t instead, at (τ − 1)/2 frames of latency (a window node: the
+    frames after t must have arrived). Each frame's grey image and D are worked out once and kept
+    while a window still needs them, so a caller may also pass one frame at a time, in order.
+    """
 
     name = "features.motion_energy"
-    kind = Kind.STREAM
+    kind = Kind.WINDOWED
     inputs = {"image": Input(Frame)}
     outputs = {
         "difference": Output(Mask, doc="D(x,y,t): pixels that changed since the last frame"),
-        "energy": Output(Mask, doc="E_τ(x,y,t): pixels that changed in the last τ frames"),
+        "energy": Output(Mask, doc="E_τ(x,y,t): pixels that changed in the τ frames ending at (or about) t"),
     }
     Params: ClassVar[type[BaseModel]] = MotionEnergyParams
     doc = "Frame differencing and motion-energy images (paper 000, §1.2)."
 
     def __init__(self, params: MotionEnergyParams, context: Context) -> None:
         super().__init__(params, context)
-        self.previous: np.ndarray | None = None
-        self.state: MotionEnergyState | None = None
+        self.grey: dict[int, np.ndarray] = {}
+        self.moved: dict[int, np.ndarray] = {}
 
-    def process(self, frame: int, image: Frame) -> dict[str, Mask]:
-        p = self.params
-        grey = grey_image(image.image, p.blur)
-        if self.previous is None or self.previous.shape != grey.shape:
-            self.previous = grey
-            self.state = MotionEnergyState(grey.shape, p.tau)
-        difference = frame_difference(self.previous, grey, p.threshold, p.open_radius, p.close_radius)
-        self.previous = grey
-        assert self.state is not None
-        energy = self.state.update(difference, frame)
+    def window(self) -> Window:
+        # One frame before the first D OR-ed: its grey image is that D's I_{t−1}.
+        return Window(self.params.tau + 1, align=self.params.align)
+
+    def _difference(self, frame: int) -> np.ndarray:
+        if frame not in self.moved:
+            p, grey = self.params, self.grey[frame]
+            previous = self.grey.get(frame - 1)
+            if previous is None or previous.shape != grey.shape:
+                previous = grey  # the first frame, or a new size: nothing has moved yet
+            self.moved[frame] = frame_difference(previous, grey, p.threshold, p.open_radius, p.close_radius)
+        return self.moved[frame]
+
+    def process(self, frame: int, image: list[Frame]) -> dict[str, Mask]:
+        window = self.window()
+        first = frame - window.before + 1  # the first frame whose D is OR-ed
+        for message in image:
+            if message.frame not in self.grey:
+                self.grey[message.frame] = grey_image(message.image, self.params.blur)
+        for old in [f for f in self.grey if f < first - 1]:
+            del self.grey[old]
+            self.moved.pop(old, None)
+        difference = self._difference(frame)
+        ored = [self._difference(f) for f in range(first, frame + window.after + 1) if f in self.grey]
+        energy = np.zeros_like(difference)
+        for moved in ored:
+            if moved.shape == difference.shape:
+                np.bitwise_or(energy, moved, out=energy)
         return {"difference": Mask(mask=difference), "energy": Mask(mask=energy)}
