@@ -14,6 +14,9 @@ nodes:
   - id: motion
     plugin: features.motion_energy
     in: {image: source.image}
+    # E_τ centred on each frame, not ending at it: a moving arm's evidence then lies where the arm
+    # is, not (τ − 1)/2 frames behind (training clips, multi-frame FER 0.643 → 0.627).
+    params: {align: centre}
   # A still camera's background: on a moving camera, drop `foreground` from pose's inputs.
   - id: foreground
     plugin: features.foreground
