@@ -77,6 +77,26 @@ def test_trailing_window(tmp_path: Path) -> None:
     assert values(out, "/smooth/sum") == [sum(doubled[max(0, i - 4): i + 1]) for i in range(8)]
 
 
+def test_windows_in_series_each_see_their_own_frames(tmp_path: Path) -> None:
+    # A centred window feeding another (features.motion_energy centred, then the multi-frame
+    # pose): the second waits for the first's delayed outputs, and frames stay aligned.
+    spec = tmp_path / "series.yaml"
+    spec.write_text(
+        "name: series\nnodes:\n  - id: count\n    plugin: example.counter\n    params: {frames: 9}\n"
+        "  - id: first\n    plugin: example.window_sum\n    in: {x: count.count}\n"
+        "    params: {window: 5, align: centre}\n"
+        "  - id: second\n    plugin: example.window_sum\n    in: {x: first.sum}\n"
+        "    params: {window: 3, align: centre}\n"
+    )
+    out = tmp_path / "run.mcap"
+    run(spec, out)
+    counts = values(out, "/count/count")
+    first = [sum(counts[max(0, i - 2): i + 3]) for i in range(9)]
+    assert values(out, "/first/sum") == first
+    assert values(out, "/second/sum") == [sum(first[max(0, i - 1): i + 2]) for i in range(9)]
+    assert frames_of(out, "/second/sum") == list(range(9))
+
+
 def test_output_is_deterministic(tmp_path: Path) -> None:
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     run(spec_file(tmp_path), a)
