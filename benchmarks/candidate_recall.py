@@ -2,8 +2,8 @@
 
 For every clip × view, the clip is rendered by ``workbench dataset render`` into a temporary
 directory (or read from ``--clips-dir/<clip>_<view>`` when it is there), decoded from its mp4, and
-run through ``features.motion_energy``, ``features.face``, ``features.skin`` and both candidate
-nodes. A joint's candidate set is a hit in a frame when one candidate lies within 0.5 × the truth
+run through ``features.motion_energy`` (centred on each frame, as the upper-body pipelines have
+it), ``features.face``, ``features.skin`` and both candidate nodes. A joint's candidate set is a hit in a frame when one candidate lies within 0.5 × the truth
 upper-arm length (shoulder → elbow, pixels, that frame, that side) of the truth: the design's PCK
 radius, so a hit is a state from which inference can be right. Frames count when the joint is
 visible and moves (at least ``--min-motion`` px since the previous frame); recall over all visible
@@ -82,12 +82,15 @@ def run_candidates(frames: list[np.ndarray]) -> dict[str, list]:
     def make(cls):  # type: ignore[no-untyped-def]
         return cls(cls.Params(), Context(node_id=cls.name))
 
-    motion, face, skin = make(MotionEnergy), make(FaceTrack), make(Skin)
+    # The motion energy centred on each frame, as the upper-body pipelines have it.
+    motion = MotionEnergy(MotionEnergy.Params(align="centre"), Context(node_id=MotionEnergy.name))
+    face, skin = make(FaceTrack), make(Skin)
     detected, uniform = make(DetectedCandidates), make(UniformCandidates)
     out: dict[str, list] = {"detected": [], "uniform": []}
-    for t, image in enumerate(frames):
-        frame = Frame(frame=t, image=image)
-        energy = motion.process(t, image=[frame])["energy"]  # trailing: the node keeps the frames before
+    clip = [Frame(frame=t, image=image) for t, image in enumerate(frames)]
+    window = motion.window()
+    for t, frame in enumerate(clip):
+        energy = motion.process(t, image=clip[max(0, t - window.before) : t + window.after + 1])["energy"]
         faces = face.process(t, image=frame)["faces"]
         blobs = skin.process(t, image=frame, faces=faces)["blobs"]
         out["detected"].append(detected.process(t, faces=faces, energy=energy, blobs=blobs)["candidates"])
