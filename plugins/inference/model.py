@@ -173,6 +173,11 @@ def _log_likelihood(counts: np.ndarray, unit: float, params: EvidenceParams) -> 
     )
 
 
+def _count_log_likelihood(counts: np.ndarray, unit: float, params: EvidenceParams) -> np.ndarray:
+    """Eq. (5) of a frame's limb ``counts`` (:func:`_log_likelihood`), tabulated over their range."""
+    return _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts)
+
+
 def _foreground_log_likelihood(contrast: np.ndarray, unit: float, params: EvidenceParams) -> np.ndarray:
     return params.foreground_weight * log_limb_likelihood(
         contrast / unit**2, scale=params.foreground_scale
@@ -210,7 +215,7 @@ def _upper_arm_log_likelihood(counts: np.ndarray, limb: Limb, unit: float,
     Eq. (5) of the count, or for ``fill`` its logistic of the share of each rectangle's pixels
     that moved, ``E / (|b − a| · w)`` (a rectangle shorter than a pixel taken as one pixel long)."""
     if params.upper_arm_evidence == "count":
-        return _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts)
+        return _count_log_likelihood(counts, unit, params)
     lengths = np.maximum(np.sqrt(_squared_distances(limb.starts, limb.ends)), 1.0)
     return log_limb_likelihood(counts / (lengths * params.limb_width * unit),
                                scale=params.fill_scale, offset=params.fill_offset)
@@ -248,7 +253,7 @@ def frame_evidence(observation: FrameObservation, params: EvidenceParams) -> Fra
         if key[0] == "upper":
             log_limb[key] = _upper_arm_log_likelihood(counts[0], limbs[key], unit, params)
         else:
-            log_limb[key] = _tabulated(lambda energy: _log_likelihood(energy, unit, params), counts[0])
+            log_limb[key] = _count_log_likelihood(counts[0], unit, params)
         if with_foreground:
             log_limb[key] = log_limb[key] + _tabulated(
                 lambda twice: _foreground_log_likelihood(twice / 2.0, unit, params),
