@@ -3,9 +3,10 @@
 For every clip × view, the clip is rendered by ``workbench dataset render`` into a temporary
 directory (or read from ``--clips-dir/<clip>_<view>`` when it is there), decoded from its mp4, and
 run through ``features.motion_energy`` (centred on each frame, as the upper-body pipelines have
-it), ``features.face``, ``features.skin`` and both candidate nodes. A joint's candidate set is a hit in a frame when one candidate lies within 0.5 × the truth
-upper-arm length (shoulder → elbow, pixels, that frame, that side) of the truth: the design's PCK
-radius, so a hit is a state from which inference can be right. Frames count when the joint is
+it), ``features.face``, ``features.skin`` and both candidate nodes. A joint's candidate set is a
+hit in a frame when one candidate lies within 0.5 × the truth upper-arm length (shoulder →
+elbow, pixels, that frame, that side) of the truth: the design's PCK radius, so a hit is a state
+from which inference can be right. Frames count when the joint is
 visible and moves (at least ``--min-motion`` px since the previous frame); recall over all visible
 frames is reported too. The girdle error is the distance of a shoulder to the truth in the same
 upper-arm units: of the assumed girdle (the best-scored shoulder candidate) and of the nearest

@@ -452,7 +452,8 @@ def refine_shoulders(
 ELBOW_REFINE_RADIUS = 0.25
 """Shoulder widths an elbow may move from its chosen candidate (:func:`refine_elbows`): the best of
 0.1, 0.15 and 0.25 on the training clips (multi-frame FER over all views: 0.659 without, 0.643
-with, the temporal links included; ``benchmarks/multiframe_params.py``)."""
+with, the temporal links included; ``benchmarks/multiframe_params.py``). Wider was no better
+once the motion energy was centred: 0.5 gave the same 0.627 (notes, session 8)."""
 
 ELBOW_REFINE_STEPS = 4
 """Points of the elbow refinement's square lattice per radius (:func:`refine_elbows`)."""
